@@ -1,0 +1,190 @@
+"""The force-and-moment single-rigid-body model (paper eq. 1-3 and 7), shared by planner and MPC.
+
+State x (12,) = [Theta (roll, pitch, yaw), p_c, omega (world), pdot_c]; the gravity-augmented state
+(eq. 7) appends g (3,) as a constant "dummy" state, x_hat (15,). Input u (10,) = [F_1 (3), F_2 (3),
+M_1 (2), M_2 (2)]: forces of foot 1 (left) and 2 (right) in the world frame, then each foot's two
+moments about the yaw frame's y and z axes (the paper's L selection).
+
+The legs are taken as massless: the planner and the MPC see the whole robot's mass on one body with
+a (larger than the trunk's) inertia that stands in for the legs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from afmpc.model import L_SELECT, rot_z
+
+NX = 12
+NX_AUG = 15
+NU = 10
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+# Slices of the state and input vectors, named after the paper's symbols.
+THETA = slice(0, 3)
+P_C = slice(3, 6)
+OMEGA = slice(6, 9)
+V_C = slice(9, 12)
+G = slice(12, 15)
+
+
+def force_index(foot: int) -> slice:
+    """Slice of u holding foot ``foot``'s force (3)."""
+    return slice(3 * foot, 3 * foot + 3)
+
+
+def moment_index(foot: int) -> slice:
+    """Slice of u holding foot ``foot``'s two moments (M_y, M_z)."""
+    return slice(6 + 2 * foot, 8 + 2 * foot)
+
+
+def foot_input_index(foot: int) -> np.ndarray:
+    """Indices into u of foot ``foot``'s 5-D input [F (3), M_y, M_z]."""
+    return np.r_[3 * foot : 3 * foot + 3, 6 + 2 * foot : 8 + 2 * foot]
+
+
+@dataclass(frozen=True)
+class SrbParams:
+    """Parameters of the single rigid body.
+
+    Attributes:
+        mass_kg: mass carried by the contact forces (the whole robot: the legs are lumped in).
+        inertia_body: (3, 3) rotational inertia about the CoM in the body frame [kg m^2].
+        gravity: (3,) gravitational acceleration [m/s^2].
+    """
+
+    mass_kg: float = 11.0
+    inertia_body: np.ndarray = field(
+        default_factory=lambda: np.diag([0.5413, 0.5200, 0.0691])  # authors' MPC inertia
+    )
+    gravity: np.ndarray = field(default_factory=lambda: GRAVITY.copy())
+
+    def inertia_world(self, yaw: float) -> np.ndarray:
+        """I_G: inertia in the world frame under the small roll/pitch assumption."""
+        Rz = rot_z(yaw)
+        return Rz @ self.inertia_body @ Rz.T
+
+
+def continuous_ab(
+    yaw: float, p_c: np.ndarray, p_feet: np.ndarray, params: SrbParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time A (12, 12) and B (12, 10) of eq. 2-3 for a yaw angle and foot positions.
+
+    Args:
+        yaw: body yaw psi [rad].
+        p_c: CoM position (3,) [m].
+        p_feet: contact points (2, 3) [m] of the two feet, world frame.
+        params: rigid-body parameters.
+    """
+    A = np.zeros((NX, NX))
+    A[THETA, OMEGA] = rot_z(yaw).T  # Theta_dot = Rz^T omega for small roll and pitch
+    A[P_C, V_C] = np.eye(3)
+    B = np.zeros((NX, NU))
+    I_inv = np.linalg.inv(params.inertia_world(yaw))
+    Lw = rot_z(yaw) @ L_SELECT
+    for n in range(2):
+        B[OMEGA, force_index(n)] = I_inv @ skew(np.asarray(p_feet[n]) - np.asarray(p_c))
+        B[OMEGA, moment_index(n)] = I_inv @ Lw
+        B[V_C, force_index(n)] = np.eye(3) / params.mass_kg
+    return A, B
+
+
+def augmented_ab(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 7: A_hat (15, 15), B_hat (15, 10) with gravity as a constant state feeding pdot_c."""
+    A_hat = np.zeros((NX_AUG, NX_AUG))
+    A_hat[:NX, :NX] = A
+    A_hat[V_C, G] = np.eye(3)
+    B_hat = np.zeros((NX_AUG, NU))
+    B_hat[:NX] = B
+    return A_hat, B_hat
+
+
+def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization: [Ad Bd; 0 I] = expm([A B; 0 0] dt).
+
+    The block matrix of this model is nilpotent (inputs drive accelerations, which drive velocities,
+    which drive positions and angles), so the exponential series ends after a few terms and is
+    summed exactly here; tests check it against ``scipy.linalg.expm``.
+    """
+    n, m = B.shape
+    Z = np.zeros((n + m, n + m))
+    Z[:n, :n] = A * dt
+    Z[:n, n:] = B * dt
+    E = np.eye(n + m)
+    term = np.eye(n + m)
+    for k in range(1, n + m + 1):
+        term = term @ Z / k
+        if not term.any():
+            break
+        E += term
+    else:  # pragma: no cover - guarded: only reached for a non-nilpotent A
+        raise ValueError("discretize: A is not nilpotent; use scipy.linalg.expm")
+    return E[:n, :n], E[:n, n:]
+
+
+def discrete_step_matrices(
+    yaw: float, p_c: np.ndarray, p_feet: np.ndarray, dt: float, params: SrbParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """A[i], B[i] (15x15, 15x10) of eq. 9a: gravity-augmented model discretized with its own dt."""
+    A, B = continuous_ab(yaw, p_c, p_feet, params)
+    return discretize(*augmented_ab(A, B), dt)
+
+
+def srb_dynamics(
+    x: np.ndarray, u: np.ndarray, p_feet: np.ndarray, params: SrbParams
+) -> np.ndarray:
+    """Nonlinear rigid-body dynamics x_dot (12,) with full Euler-rate kinematics and gyroscopic term.
+
+    The reference model that eq. 2-3 linearize; used in tests and for re-simulation of plans.
+    """
+    roll, pitch, yaw = x[THETA]
+    R = euler_zyx_matrix(roll, pitch, yaw)
+    I_world = R @ params.inertia_body @ R.T
+    omega = x[OMEGA]
+    torque = np.zeros(3)
+    force = np.zeros(3)
+    Lw = rot_z(yaw) @ L_SELECT
+    for n in range(2):
+        f = u[force_index(n)]
+        force += f
+        torque += np.cross(np.asarray(p_feet[n]) - x[P_C], f) + Lw @ u[moment_index(n)]
+    xdot = np.zeros(NX)
+    xdot[THETA] = euler_rate_matrix(roll, pitch, yaw) @ omega
+    xdot[P_C] = x[V_C]
+    xdot[OMEGA] = np.linalg.solve(I_world, torque - np.cross(omega, I_world @ omega))
+    xdot[V_C] = force / params.mass_kg + params.gravity
+    return xdot
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix: skew(a) @ b = a x b."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def euler_zyx_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def euler_rate_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """E^-1 with Theta_dot = E^-1 omega_world for ZYX Euler angles (singular at pitch = +-90 deg)."""
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, tp = np.cos(pitch), np.tan(pitch)
+    return np.array(
+        [
+            [cy / cp, sy / cp, 0.0],
+            [-sy, cy, 0.0],
+            [cy * tp, sy * tp, 1.0],
+        ]
+    )

@@ -1,0 +1,355 @@
+"""The biped: one MJCF file, seen by MuJoCo (simulation) and Pinocchio (M, C, g, frames, Jacobians).
+
+Conventions used throughout afmpc:
+
+* Leg order L (index 0, +y) then R (index 1); per leg the joints are hip_yaw (z), hip_roll (x),
+  thigh (y), knee (y), ankle (y). ``q`` (10,) is in that order.
+* The floating base is the trunk, whose body origin is the trunk CoM; ``p_c`` is that point.
+* Pinocchio configuration ``q_pin`` (17,) = [p (3), quat xyzw (4), q (10)], velocity ``v_pin`` (16,) =
+  [v_lin body frame, omega body frame, qdot]. MuJoCo's ``qpos`` stores the quaternion as wxyz and
+  ``qvel`` = [v_lin world frame, omega body frame, qdot]. :func:`mj_to_pin` converts.
+* A foot is a line contact along its own x axis, from ``heel`` (-0.04 m) to ``toe`` (+0.08 m) about the
+  ``foot_center`` site under the ankle. Its 5-D input is u_n = [F (3, world), M_y, M_z] where the two
+  moments act about the axes of the yaw frame (the paper's L = [0,0; 1,0; 0,1]).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from afmpc.errors import IKError
+
+LEGS = ("L", "R")
+LEG_JOINTS = ("hip_yaw", "hip_roll", "thigh", "knee", "ankle")
+JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEGS for j in LEG_JOINTS)
+FOOT_SITES = tuple(f"{leg}_foot_center" for leg in LEGS)
+TOE_SITES = tuple(f"{leg}_toe" for leg in LEGS)
+HEEL_SITES = tuple(f"{leg}_heel" for leg in LEGS)
+HIP_SITES = tuple(f"{leg}_hip" for leg in LEGS)
+FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEGS)
+TRUNK_BODY = "trunk"
+ROOT_JOINT = "root"
+N_JOINTS = 10
+N_LEG = 5
+_IK_ITERATIONS = 30
+
+#: Nominal standing joint angles of one leg [rad] (robot.md: thigh 45 deg, knee -90 deg, ankle 45 deg).
+NOMINAL_LEG_Q = np.array([0.0, 0.0, np.pi / 4, -np.pi / 2, np.pi / 4])
+
+#: The paper's selection matrix L: the two foot moments act about y (pitch) and z (yaw).
+L_SELECT = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+
+
+def robot_xml_path() -> Path:
+    """Path of the robot's MJCF file inside the installed package."""
+    return Path(str(resources.files("afmpc") / "assets" / "biped.xml"))
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation matrix about z by ``yaw`` [rad]."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) [rad] of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return pin.rpy.matrixToRpy(R)
+
+
+def mj_to_pin(qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo (qpos (17,), qvel (16,)) of the robot -> Pinocchio (q (17,), v (16,))."""
+    q = np.empty(17)
+    q[0:3] = qpos[0:3]
+    q[3:6] = qpos[4:7]
+    q[6] = qpos[3]
+    q[7:] = qpos[7:]
+    R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    v = np.empty(16)
+    v[0:3] = R.T @ qvel[0:3]
+    v[3:] = qvel[3:]
+    return q, v
+
+
+def pin_to_mj(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio (q, v) -> MuJoCo (qpos, qvel); the inverse of :func:`mj_to_pin`."""
+    qpos = np.empty(17)
+    qpos[0:3] = q[0:3]
+    qpos[3] = q[6]
+    qpos[4:7] = q[3:6]
+    qpos[7:] = q[7:]
+    R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    qvel = np.empty(16)
+    qvel[0:3] = R @ v[0:3]
+    qvel[3:] = v[3:]
+    return qpos, qvel
+
+
+@dataclass(frozen=True)
+class LegChain:
+    """Fixed geometry of one leg, read from the model (all joint frames are unrotated here).
+
+    Offsets [m] are each joint's origin in its parent joint frame; ``sole`` is the foot_center site in
+    the ankle frame. Axes are the joint axes in their own frames.
+    """
+
+    hip_yaw: np.ndarray
+    hip_roll: np.ndarray
+    thigh: np.ndarray
+    knee: np.ndarray
+    ankle: np.ndarray
+    sole: np.ndarray
+
+    @property
+    def thigh_length_m(self) -> float:
+        return float(np.linalg.norm(self.knee))
+
+    @property
+    def calf_length_m(self) -> float:
+        return float(np.linalg.norm(self.ankle))
+
+
+class RobotModel:
+    """The biped's MuJoCo and Pinocchio models built from the one MJCF file.
+
+    Model math (kinematics, Jacobians, IK) takes Pinocchio configurations and uses an internal
+    ``pin.Data``; the class is cheap to copy per process but not thread-safe.
+    """
+
+    def __init__(self, xml_path: str | Path | None = None) -> None:
+        self.xml_path = Path(xml_path) if xml_path is not None else robot_xml_path()
+        self.mj_model = mujoco.MjModel.from_xml_path(str(self.xml_path))
+        self.pin_model = pin.buildModelFromMJCF(str(self.xml_path))
+        self.pin_data = self.pin_model.createData()
+        pm = self.pin_model
+        names = [pm.names[i] for i in range(2, pm.njoints)]
+        if tuple(names) != JOINT_NAMES:
+            raise ValueError(f"unexpected joint order in {self.xml_path}: {names}")
+        self.foot_frame_ids = tuple(pm.getFrameId(s) for s in FOOT_SITES)
+        self.hip_frame_ids = tuple(pm.getFrameId(s) for s in HIP_SITES)
+        self.trunk_frame_id = pm.getFrameId(TRUNK_BODY)
+        self.mass_kg = float(sum(inertia.mass for inertia in pm.inertias))
+        self.trunk_mass_kg = float(pm.inertias[1].mass)
+        self.trunk_inertia = np.array(pm.inertias[1].inertia)
+        self.q_min = np.array(pm.lowerPositionLimit[7:])
+        self.q_max = np.array(pm.upperPositionLimit[7:])
+        mj = self.mj_model
+        act_joint = [mj.joint(int(mj.actuator_trnid[a, 0])).name for a in range(mj.nu)]
+        if tuple(act_joint) != JOINT_NAMES:
+            raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {act_joint}")
+        self.tau_max = np.array(mj.actuator_forcerange[:, 1])
+        self.gravity = np.array(pm.gravity.linear)
+
+    # ------------------------------------------------------------------ configurations
+    def nominal_q(self) -> np.ndarray:
+        """The 10 nominal standing joint angles [rad]."""
+        return np.concatenate([NOMINAL_LEG_Q, NOMINAL_LEG_Q])
+
+    def standing_configuration(self, p_trunk: np.ndarray | None = None) -> np.ndarray:
+        """Pinocchio q with the trunk level at ``p_trunk`` (default: origin) and nominal joints."""
+        q = pin.neutral(self.pin_model)
+        if p_trunk is not None:
+            q[0:3] = p_trunk
+        q[7:] = self.nominal_q()
+        return q
+
+    def nominal_com_height_m(self) -> float:
+        """Height of the trunk CoM above the soles in the nominal stance."""
+        q = self.standing_configuration()
+        feet = self.foot_positions(q)
+        return float(-feet[:, 2].mean())
+
+    # ------------------------------------------------------------------ kinematics
+    def update_kinematics(self, q: np.ndarray) -> None:
+        """Forward kinematics and frame placements for ``q``; the frame getters below read them."""
+        pin.framesForwardKinematics(self.pin_model, self.pin_data, q)
+
+    def foot_positions(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+        """World positions (2, 3) [m] of the two foot_center sites."""
+        if update:
+            self.update_kinematics(q)
+        return np.array([self.pin_data.oMf[f].translation for f in self.foot_frame_ids])
+
+    def foot_rotations(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+        """World rotation matrices (2, 3, 3) of the two feet."""
+        if update:
+            self.update_kinematics(q)
+        return np.array([self.pin_data.oMf[f].rotation for f in self.foot_frame_ids])
+
+    def hip_positions(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+        """World positions (2, 3) [m] of the two thigh-joint (hip) sites."""
+        if update:
+            self.update_kinematics(q)
+        return np.array([self.pin_data.oMf[f].translation for f in self.hip_frame_ids])
+
+    def foot_jacobians(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+        """Jacobians (2, 6, 16) of the foot sites, [linear; angular] in the world-aligned frame.
+
+        They map Pinocchio's v to the foot's world-frame linear and angular velocity.
+        """
+        pm, pd = self.pin_model, self.pin_data
+        if update:
+            pin.computeJointJacobians(pm, pd, q)
+            pin.updateFramePlacements(pm, pd)
+        return np.array(
+            [
+                pin.getFrameJacobian(pm, pd, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+                for f in self.foot_frame_ids
+            ]
+        )
+
+    def contact_jacobians(self, q: np.ndarray, yaw: float, update: bool = True) -> np.ndarray:
+        """Jacobians (2, 5, 16) mapping v to the rates dual to the 5-D foot input u_n.
+
+        Rows: foot linear velocity (3, world) and the angular velocity about the yaw frame's y and z
+        axes, so that the generalized force of a foot input is ``J_c[n].T @ u_n``.
+        """
+        J = self.foot_jacobians(q, update=update)
+        Lw = rot_z(yaw) @ L_SELECT  # (3, 2)
+        return np.concatenate([J[:, :3, :], np.einsum("ki,nkj->nij", Lw, J[:, 3:, :])], axis=1)
+
+    def com_position(self, q: np.ndarray) -> np.ndarray:
+        """Whole-body centre of mass [m] (world)."""
+        return np.array(pin.centerOfMass(self.pin_model, self.pin_data, q))
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space mass matrix M(q) (16, 16) in Pinocchio's velocity convention."""
+        M = pin.crba(self.pin_model, self.pin_data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) v + g(q) (16,)."""
+        return np.array(pin.nonLinearEffects(self.pin_model, self.pin_data, q, v))
+
+    # ------------------------------------------------------------------ leg geometry and IK
+    @cached_property
+    def leg_chains(self) -> tuple[LegChain, LegChain]:
+        """Fixed offsets of both legs, read from the Pinocchio model (so from the MJCF)."""
+        pm = self.pin_model
+        chains = []
+        for leg_index, leg in enumerate(LEGS):
+            ids = [pm.getJointId(f"{leg}_{j}") for j in LEG_JOINTS]
+            offsets = []
+            for jid in ids:
+                placement = pm.jointPlacements[jid]
+                if not np.allclose(placement.rotation, np.eye(3)):
+                    raise ValueError(f"joint {pm.names[jid]} has a rotated frame; IK assumes none")
+                offsets.append(np.array(placement.translation))
+            sole = pm.frames[self.foot_frame_ids[leg_index]].placement
+            chains.append(LegChain(*offsets, sole=np.array(sole.translation)))
+        return chains[0], chains[1]
+
+    def leg_ik(
+        self,
+        leg: int,
+        p_foot_trunk: np.ndarray,
+        foot_yaw: float = 0.0,
+        foot_pitch: float = 0.0,
+        check_limits: bool = True,
+    ) -> np.ndarray:
+        """Joint angles (5,) [rad] that put the sole of leg ``leg`` at a pose given in the trunk frame.
+
+        Args:
+            leg: 0 (left) or 1 (right).
+            p_foot_trunk: foot_center position (3,) [m] in the trunk frame.
+            foot_yaw: heading of the foot's x axis in the trunk frame [rad].
+            foot_pitch: pitch of the foot's x axis in the trunk frame [rad], positive = toe down.
+            check_limits: raise :class:`IKError` when a joint leaves its range.
+
+        The leg has 5 joints, so the foot's roll is not a free target; it follows from the hip roll.
+        Raises :class:`IKError` naming the leg and the reason when the pose is out of reach.
+        """
+        c = self.leg_chains[leg]
+        name = LEGS[leg]
+        # Target direction of the foot's x axis in the trunk frame. It equals
+        # Rz(q1) Rx(q2) Ry(s) e_x with s = q3 + q4 + q5, so q1 and s depend on the hip roll q2, which
+        # depends on q1 through the position: a fixed point that converges in a few passes (q2 small).
+        d = np.array(
+            [
+                np.cos(foot_pitch) * np.cos(foot_yaw),
+                np.cos(foot_pitch) * np.sin(foot_yaw),
+                -np.sin(foot_pitch),
+            ]
+        )
+        q1, q2, s = foot_yaw, 0.0, foot_pitch
+        p_target = np.asarray(p_foot_trunk, float)
+        for _ in range(_IK_ITERATIONS):
+            q2_new = self._hip_roll(c, name, q1, p_target)
+            sin_s = np.clip(-d[2] / np.cos(q2_new), -1.0, 1.0)
+            s = np.arcsin(sin_s)
+            # -sin(q1) d_x + cos(q1) d_y = sin(q2) sin(s): the foot axis seen in the yaw frame.
+            rho = np.hypot(d[0], d[1])
+            rhs = np.clip(np.sin(q2_new) * sin_s / max(rho, 1e-12), -1.0, 1.0)
+            q1_new = np.arctan2(d[1], d[0]) - np.arcsin(rhs)
+            done = abs(q1_new - q1) < 1e-13 and abs(q2_new - q2) < 1e-13
+            q1, q2 = q1_new, q2_new
+            if done:
+                break
+        cr, sr = np.cos(q2), np.sin(q2)
+        Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        r = rot_z(q1).T @ (p_target - c.hip_yaw) - c.hip_roll
+        p = Rx.T @ r - c.thigh  # sole in the thigh-joint frame; p[1] = 0
+        # Remove the sole offset (rotated by the total sagittal angle s) to get the ankle.
+        Ry = np.array([[np.cos(s), 0.0, np.sin(s)], [0.0, 1.0, 0.0], [-np.sin(s), 0.0, np.cos(s)]])
+        a = p - Ry @ c.sole
+        l1, l2 = c.thigh_length_m, c.calf_length_m
+        d2 = a[0] ** 2 + a[2] ** 2
+        cos_knee = (d2 - l1**2 - l2**2) / (2.0 * l1 * l2)
+        if cos_knee > 1.0:
+            raise IKError(
+                f"leg {name}: foot out of reach ({np.sqrt(d2):.3f} m from the hip, "
+                f"longest {l1 + l2:.3f} m)"
+            )
+        if cos_knee < -1.0:
+            raise IKError(f"leg {name}: foot too close to the hip ({np.sqrt(d2):.3f} m)")
+        q4 = -np.arccos(cos_knee)  # knee bends backwards (negative range)
+        q3 = np.arctan2(-a[0], -a[2]) - np.arctan2(l2 * np.sin(q4), l1 + l2 * np.cos(q4))
+        q5 = s - q3 - q4
+        q = np.array([q1, q2, q3, q4, q5])
+        if check_limits:
+            lo, hi = self.q_min[5 * leg : 5 * leg + 5], self.q_max[5 * leg : 5 * leg + 5]
+            bad = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
+            if bad.size:
+                j = int(bad[0])
+                raise IKError(
+                    f"leg {name}: joint {name}_{LEG_JOINTS[j]} = {q[j]:.3f} rad outside "
+                    f"[{lo[j]:.2f}, {hi[j]:.2f}]"
+                )
+        return q
+
+    @staticmethod
+    def _hip_roll(c: LegChain, name: str, q1: float, p_target: np.ndarray) -> float:
+        """Hip roll that puts the sole in the sagittal plane of the thigh, for a given hip yaw."""
+        r = rot_z(q1).T @ (p_target - c.hip_yaw) - c.hip_roll
+        radius = np.hypot(r[1], r[2])
+        if radius < abs(c.thigh[1]) + 1e-9:
+            raise IKError(f"leg {name}: foot too close to the hip-roll axis")
+        phi = np.arctan2(r[2], r[1])
+        candidates = [phi + sgn * np.arccos(c.thigh[1] / radius) for sgn in (1.0, -1.0)]
+        return float(min((np.arctan2(np.sin(a), np.cos(a)) for a in candidates), key=abs))
+
+    def whole_ik(
+        self,
+        p_trunk: np.ndarray,
+        rpy_trunk: np.ndarray,
+        p_feet: np.ndarray,
+        foot_yaw: tuple[float, float] = (0.0, 0.0),
+        foot_pitch: tuple[float, float] = (0.0, 0.0),
+    ) -> np.ndarray:
+        """Pinocchio q (17,) for a trunk pose and world foot positions (2, 3) [m]."""
+        R = pin.rpy.rpyToMatrix(*rpy_trunk)
+        q = pin.neutral(self.pin_model)
+        q[0:3] = p_trunk
+        q[3:7] = pin.Quaternion(R).coeffs()
+        for leg in range(2):
+            p_local = R.T @ (np.asarray(p_feet[leg]) - np.asarray(p_trunk))
+            q[7 + 5 * leg : 12 + 5 * leg] = self.leg_ik(
+                leg, p_local, foot_yaw[leg], foot_pitch[leg]
+            )
+        return q
