@@ -128,14 +128,68 @@ def discrete_step_matrices(
     yaw: float, p_c: np.ndarray, p_feet: np.ndarray, dt: float, params: SrbParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """A[i], B[i] (15x15, 15x10) of eq. 9a: gravity-augmented model discretized with its own dt."""
-    A, B = continuous_ab(yaw, p_c, p_feet, params)
-    return discretize(*augmented_ab(A, B), dt)
+    Ad, Bd = discrete_horizon_matrices(
+        np.array([yaw]), np.asarray(p_c)[None], np.asarray(p_feet)[None], np.array([dt]), params
+    )
+    return Ad[0], Bd[0]
 
 
-def srb_dynamics(
-    x: np.ndarray, u: np.ndarray, p_feet: np.ndarray, params: SrbParams
-) -> np.ndarray:
-    """Nonlinear rigid-body dynamics x_dot (12,) with full Euler-rate kinematics and gyroscopic term.
+def discrete_horizon_matrices(
+    yaw: np.ndarray, p_c: np.ndarray, p_feet: np.ndarray, dt: np.ndarray, params: SrbParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """A[i], B[i] for a whole horizon at once: (k, 15, 15) and (k, 15, 10).
+
+    Args:
+        yaw: (k,) yaw per step [rad]; p_c: (k, 3) CoM per step [m]; p_feet: (k, 2, 3) contact
+            points per step [m]; dt: (k,) sampling time of each step [s].
+
+    Equal to ``discretize(*augmented_ab(*continuous_ab(...)), dt[i])`` (tests check it), written
+    in closed form and vectorized because the MPC rebuilds the horizon every update: with
+    Z = [A B; 0 0] dt, Z^3 = 0, so A_d = I + A dt + A^2 dt^2/2 and B_d = B dt + A B dt^2/2.
+    """
+    yaw = np.asarray(yaw, float)
+    dt = np.asarray(dt, float)
+    k = yaw.shape[0]
+    c, s = np.cos(yaw), np.sin(yaw)
+    Rz = np.zeros((k, 3, 3))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    Rz_T = np.transpose(Rz, (0, 2, 1))
+    I_inv_body = np.linalg.inv(params.inertia_body)
+    I_inv = Rz @ I_inv_body @ Rz_T  # inverse of the world inertia Rz I Rz^T
+    h2 = 0.5 * dt * dt
+    eye = np.eye(3)
+    Ad = np.broadcast_to(np.eye(NX_AUG), (k, NX_AUG, NX_AUG)).copy()
+    Ad[:, THETA, OMEGA] = Rz_T * dt[:, None, None]
+    Ad[:, P_C, V_C] = eye * dt[:, None, None]
+    Ad[:, P_C, G] = eye * h2[:, None, None]
+    Ad[:, V_C, G] = eye * dt[:, None, None]
+    r = np.asarray(p_feet, float) - np.asarray(p_c, float)[:, None, :]  # (k, 2, 3) lever arms
+    B_omega = np.empty((k, 3, NU))  # angular acceleration per unit input
+    Lw = Rz @ L_SELECT
+    for n in range(2):
+        B_omega[:, :, force_index(n)] = I_inv @ skew_batch(r[:, n])
+        B_omega[:, :, moment_index(n)] = I_inv @ Lw
+    B_v = np.zeros((3, NU))  # linear acceleration per unit input
+    B_v[:, 0:3] = B_v[:, 3:6] = eye / params.mass_kg
+    Bd = np.zeros((k, NX_AUG, NU))
+    Bd[:, THETA] = (Rz_T @ B_omega) * h2[:, None, None]
+    Bd[:, P_C] = B_v * h2[:, None, None]
+    Bd[:, OMEGA] = B_omega * dt[:, None, None]
+    Bd[:, V_C] = B_v * dt[:, None, None]
+    return Ad, Bd
+
+
+def skew_batch(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices (k, 3, 3) of vectors (k, 3)."""
+    S = np.zeros((v.shape[0], 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = -v[:, 1], v[:, 0]
+    return S
+
+
+def srb_dynamics(x: np.ndarray, u: np.ndarray, p_feet: np.ndarray, params: SrbParams) -> np.ndarray:
+    """Nonlinear rigid-body dynamics x_dot (12,): full Euler-rate kinematics, gyroscopic term.
 
     The reference model that eq. 2-3 linearize; used in tests and for re-simulation of plans.
     """
@@ -178,7 +232,7 @@ def euler_zyx_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def euler_rate_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """E^-1 with Theta_dot = E^-1 omega_world for ZYX Euler angles (singular at pitch = +-90 deg)."""
+    """E^-1 with Theta_dot = E^-1 omega_world, ZYX Euler angles (singular at pitch = +-90 deg)."""
     cy, sy = np.cos(yaw), np.sin(yaw)
     cp, tp = np.cos(pitch), np.tan(pitch)
     return np.array(

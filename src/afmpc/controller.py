@@ -1,0 +1,280 @@
+"""The control loop: gait -> adaptive-frequency MPC -> WBC + swing PD -> joint torques, at 1 kHz.
+
+The MPC is solved at the start of every sampling interval of the gait schedule (so at 1/dt_l Hz) and
+its first input is held until the next one; the WBC and the swing legs run every control tick.
+In the *MPC-only* mode the stance torques are tau = -J^T u (the authors' earlier controller).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from afmpc.dynamics import foot_input_index
+from afmpc.errors import ConfigError
+from afmpc.gait import GaitSchedule
+from afmpc.model import N_LEG, RobotModel, rot_z
+from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
+from afmpc.sim import RobotState
+from afmpc.swing import SwingConfig, swing_force, swing_trajectory
+from afmpc.wbc import BodyTarget, Wbc, WbcConfig
+
+CONTROLLERS = ("mpc", "mpc+wbc")
+
+
+class Reference(Protocol):
+    """What the controller tracks: a body trajectory and the footholds of every step."""
+
+    def body(self, t: float) -> BodyTarget:
+        """Desired trunk CoM and orientation at time t (the 1 kHz reference)."""
+        ...
+
+    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+        """MPC reference states (len(t), 12) at the given times."""
+        ...
+
+    def foothold(
+        self, step_index: int, foot: int, state: RobotState, robot: RobotModel
+    ) -> np.ndarray:
+        """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
+        ...
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of the whole loop.
+
+    Attributes:
+        controller: "mpc+wbc" (the paper's) or "mpc" (MPC forces mapped by tau = -J^T u).
+        mpc, wbc, swing: the parts' settings.
+        swing_bias_compensation: add the swing leg's gravity/Coriolis torques (from eq. 14) to the
+            Cartesian PD torques of eq. 15; the light legs still carry 47 % of the mass.
+        touchdown_phase: a scheduled stance foot counts as in contact before it touches only
+            after this fraction of its stance (late touchdown keeps it descending until then).
+    """
+
+    controller: str = "mpc+wbc"
+    mpc: MpcConfig = field(default_factory=MpcConfig)
+    wbc: WbcConfig = field(default_factory=WbcConfig)
+    swing: SwingConfig = field(default_factory=SwingConfig)
+    swing_bias_compensation: bool = True
+    touchdown_phase: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+
+
+@dataclass
+class ControlInfo:
+    """Signals of one control tick, for logging."""
+
+    tau: np.ndarray
+    u_mpc: np.ndarray
+    u_applied: np.ndarray
+    stance: np.ndarray
+    swing_target: np.ndarray  # (2, 3) desired foot positions (stance feet: where they are)
+    mpc_solved: bool
+    mpc_ms: float
+    wbc_ms: float
+    mpc_ok: bool
+    wbc_ok: bool
+
+
+class LocomotionController:
+    """``step(state)`` once per control tick returns the 10 joint torques."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        schedule: GaitSchedule,
+        reference: Reference,
+        config: ControllerConfig | None = None,
+    ) -> None:
+        self.robot = robot
+        self.schedule = schedule
+        self.reference = reference
+        self.config = config if config is not None else ControllerConfig()
+        self.mpc = Mpc(self.config.mpc)
+        self.wbc = Wbc(robot, self.config.wbc)
+        self._sample = -1
+        self._solution: MpcSolution | None = None
+        self._liftoff: dict[tuple[int, int], np.ndarray] = {}
+        self.mpc_failures = 0
+        self.wbc_failures = 0
+
+    # ------------------------------------------------------------------ MPC
+    def _predicted_feet(
+        self, state: RobotState, p_feet_now: np.ndarray, i0: int, contact: np.ndarray
+    ) -> np.ndarray:
+        """Contact points (k, 2, 3) over the horizon: where stance feet are or will land."""
+        k = contact.shape[0]
+        out = np.empty((k, 2, 3))
+        phase_now = self.schedule.phase_at(state.t)
+        for n in range(k):
+            _, step, j = self.schedule._sample(i0 + n)
+            for foot in range(2):
+                if contact[n, foot] and (j == phase_now.step_index or step.contact == (True, True)):
+                    out[n, foot] = p_feet_now[foot]
+                elif contact[n, foot]:
+                    # Lands at the end of the previous step's swing.
+                    out[n, foot] = self.reference.foothold(j - 1, foot, state, self.robot)
+                else:
+                    out[n, foot] = p_feet_now[foot]  # unused: a swing foot has no input
+        return out
+
+    def _solve_mpc(self, state: RobotState, p_feet_now: np.ndarray, i0: int) -> None:
+        k = self.config.mpc.horizon
+        dt, contact, t_start = self.schedule.horizon(i0, k)
+        t_end = t_start + dt
+        x_ref = self.reference.x_ref(t_end, state)
+        p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
+        sol = self.mpc.solve(state.x, Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref))
+        if not sol.ok:
+            self.mpc_failures += 1
+        self._solution = sol
+
+    # ------------------------------------------------------------------ tick
+    def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:
+        robot, cfg = self.robot, self.config
+        q, v = state.q_pin, state.v_pin
+        robot.update_kinematics(q)
+        p_feet = robot.foot_positions(q, update=False)
+        phase = self.schedule.phase_at(state.t)
+        solved = False
+        mpc_ms = 0.0
+        if phase.sample_index != self._sample:
+            self._sample = phase.sample_index
+            self._solve_mpc(state, p_feet, phase.sample_index)
+            solved = True
+            mpc_ms = self._solution.build_ms + self._solution.solve_ms
+        u_mpc = self._solution.u0.copy()
+        scheduled = np.array(phase.step.contact)
+        # A scheduled stance foot acts as stance once it touches (or late in its stance anyway).
+        stance = scheduled & (state.contact | (phase.phase >= cfg.touchdown_phase))
+        if not stance.any():
+            stance = scheduled
+        for foot in range(2):
+            if not stance[foot]:
+                u_mpc[foot_input_index(foot)] = 0.0
+
+        target = self.reference.body(state.t)
+        tau = np.zeros(10)
+        wbc_ms = 0.0
+        wbc_ok = True
+        if cfg.controller == "mpc+wbc":
+            res = self.wbc.solve(q, v, stance, u_mpc, target)
+            tau[:] = res.tau
+            u_applied = res.u
+            wbc_ms = res.solve_ms
+            wbc_ok = res.ok
+            if not res.ok:
+                self.wbc_failures += 1
+            bias = None
+        else:
+            yaw = state.x[2]
+            Jc = robot.contact_jacobians(q, yaw)
+            for foot in range(2):
+                if stance[foot]:
+                    cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
+                    tau[cols.start - 6 : cols.stop - 6] = (
+                        -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
+                    )
+            u_applied = u_mpc
+            bias = robot.nonlinear_effects(q, v)[6:] if cfg.swing_bias_compensation else None
+
+        swing_target = p_feet.copy()
+        J = robot.foot_jacobians(q, update=cfg.controller != "mpc+wbc")
+        for foot in range(2):
+            if stance[foot]:
+                self._liftoff.pop((phase.step_index, foot), None)
+                continue
+            joints = slice(N_LEG * foot, N_LEG * (foot + 1))
+            cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
+            key = (phase.step_index, foot)
+            if key not in self._liftoff:
+                self._liftoff[key] = p_feet[foot].copy()
+            p0 = self._liftoff[key]
+            p1 = self.reference.foothold(phase.step_index, foot, state, robot)
+            T = phase.step.duration_s
+            p_des, v_des, _ = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
+            if scheduled[foot]:  # late touchdown: keep descending to find the stone
+                p_des = p1.copy()
+                p_des[2] -= cfg.swing.descend_mps * phase.phase * T
+                v_des = np.array([0.0, 0.0, -cfg.swing.descend_mps])
+            swing_target[foot] = p_des
+            v_foot = J[foot, :3] @ v
+            F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], v_foot)
+            # Keep the foot level: PD on its pitch and yaw about the yaw frame's axes.
+            R_foot = robot.pin_data.oMf[robot.foot_frame_ids[foot]].rotation
+            Rz = rot_z(state.x[2])
+            e = pin.log3(Rz @ R_foot.T)
+            w = J[foot, 3:] @ v
+            moment = cfg.swing.kp_foot * e - cfg.swing.kd_foot * w
+            moment[0] = 0.0  # a 5-DoF leg cannot set the foot's roll
+            tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment
+            if cfg.controller == "mpc+wbc":
+                tau_sw += res.tau[joints] if cfg.swing_bias_compensation else 0.0
+            elif bias is not None:
+                tau_sw += bias[joints]
+            tau[joints] = tau_sw
+        tau = np.clip(tau, -robot.tau_max, robot.tau_max)
+        info = ControlInfo(
+            tau=tau,
+            u_mpc=u_mpc,
+            u_applied=u_applied,
+            stance=stance,
+            swing_target=swing_target,
+            mpc_solved=solved,
+            mpc_ms=mpc_ms,
+            wbc_ms=wbc_ms,
+            mpc_ok=self._solution.ok,
+            wbc_ok=wbc_ok,
+        )
+        return tau, info
+
+
+@dataclass(frozen=True)
+class HeightReference:
+    """Double stance, feet fixed, sinusoidal CoM height command (the Fig. 5 experiment).
+
+    z(t) = z0 + amplitude * sin(2 pi f t) after ``start_s`` (constant before).
+    """
+
+    p0: np.ndarray  # initial CoM position (3,)
+    feet: np.ndarray  # (2, 3) foot positions (they do not move)
+    amplitude_m: float = 0.05
+    frequency_hz: float = 1.0
+    start_s: float = 0.5
+
+    def _z(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, float)
+        w = 2.0 * np.pi * self.frequency_hz
+        tau = np.maximum(t - self.start_s, 0.0)
+        on = t >= self.start_s
+        z = self.p0[2] + self.amplitude_m * np.sin(w * tau) * on
+        dz = self.amplitude_m * w * np.cos(w * tau) * on
+        ddz = -self.amplitude_m * w * w * np.sin(w * tau) * on
+        return z, dz, ddz
+
+    def body(self, t: float) -> BodyTarget:
+        z, dz, ddz = self._z(np.array([t]))
+        p = self.p0.copy()
+        p[2] = z[0]
+        return BodyTarget(p=p, v=np.array([0.0, 0.0, dz[0]]), a=np.array([0.0, 0.0, ddz[0]]))
+
+    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+        z, dz, _ = self._z(t)
+        x = np.zeros((len(t), 12))
+        x[:, 3:6] = self.p0
+        x[:, 5] = z
+        x[:, 11] = dz
+        return x
+
+    def foothold(
+        self, step_index: int, foot: int, state: RobotState, robot: RobotModel
+    ) -> np.ndarray:
+        return self.feet[foot]

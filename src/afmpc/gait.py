@@ -1,0 +1,177 @@
+"""Gait schedule with a sampling time per step (paper section III-B, IV-A).
+
+A walking step l has its own MPC sampling time dt_l: the stance foot stays down for 5 dt_l while the
+other foot swings for the same 5 dt_l (no double support). The schedule is a sequence of such steps,
+optionally preceded by a double-stance phase (standing, or settling before the first step). The MPC
+is re-solved at every sampling instant, so its frequency is 1/dt_l: 20 to 50 Hz for walking.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from afmpc.errors import ConfigError
+
+#: Sampling steps per stance (and per swing) phase.
+KNOTS_PER_STEP = 5
+DT_MIN_S = 0.02
+DT_MAX_S = 0.05
+BOTH = (True, True)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One phase of the gait.
+
+    Attributes:
+        dt_s: MPC sampling time during this phase [s].
+        n_samples: number of sampling intervals in the phase (5 for a walking step).
+        contact: stance flags (left, right).
+    """
+
+    dt_s: float
+    n_samples: int
+    contact: tuple[bool, bool]
+
+    @property
+    def duration_s(self) -> float:
+        return self.dt_s * self.n_samples
+
+    @property
+    def swing_foot(self) -> int | None:
+        """Index of the swinging foot, None in double stance."""
+        if all(self.contact):
+            return None
+        return 0 if not self.contact[0] else 1
+
+
+@dataclass(frozen=True)
+class GaitPhase:
+    """Where the gait is at a time t."""
+
+    step_index: int
+    sample_index: int  # global index of the sampling interval containing t
+    phase: float  # in [0, 1) within the step
+    step: Step
+    t_step_start_s: float
+
+
+class GaitSchedule:
+    """A sequence of steps; answers which step and sampling interval a time falls in.
+
+    After the last step the final step's pattern repeats (so a horizon can always be filled).
+    """
+
+    def __init__(self, steps: Sequence[Step]) -> None:
+        if not steps:
+            raise ConfigError("a gait schedule needs at least one step")
+        for i, s in enumerate(steps):
+            if s.dt_s <= 0.0 or s.n_samples < 1:
+                raise ConfigError(f"gait step {i}: dt_s must be > 0 and n_samples >= 1")
+            if not any(s.contact):
+                raise ConfigError(f"gait step {i}: a walking gait has a stance foot in every step")
+        self.steps = tuple(steps)
+        # Sampling intervals, flattened: their dt, start time and owning step.
+        dts, owner = [], []
+        for i, s in enumerate(self.steps):
+            dts += [s.dt_s] * s.n_samples
+            owner += [i] * s.n_samples
+        self.sample_dt = np.array(dts)
+        self.sample_step = np.array(owner)
+        self.sample_t = np.concatenate([[0.0], np.cumsum(self.sample_dt)])
+        self.step_t = np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.steps])])
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def standing(cls, duration_s: float, dt_s: float = 0.03) -> GaitSchedule:
+        """Double stance for ``duration_s`` with a constant sampling time."""
+        n = max(1, int(np.ceil(duration_s / dt_s)))
+        return cls([Step(dt_s, n, BOTH)])
+
+    @classmethod
+    def walking(
+        cls,
+        step_dt_s: Sequence[float],
+        first_stance: int = 0,
+        settle_s: float = 0.0,
+        settle_dt_s: float = 0.03,
+    ) -> GaitSchedule:
+        """Alternating single support, one sampling time per step, after an optional settle phase.
+
+        Args:
+            step_dt_s: sampling time of each step [s], each within [DT_MIN_S, DT_MAX_S].
+            first_stance: foot in stance during the first step (0 left, 1 right).
+            settle_s: double-stance time before the first step [s].
+            settle_dt_s: sampling time during the settle phase [s].
+        """
+        for i, dt in enumerate(step_dt_s):
+            if not DT_MIN_S - 1e-9 <= dt <= DT_MAX_S + 1e-9:
+                raise ConfigError(f"step {i}: dt {dt:.4f} s outside [{DT_MIN_S}, {DT_MAX_S}] s")
+        steps = []
+        if settle_s > 0.0:
+            steps.append(Step(settle_dt_s, max(1, round(settle_s / settle_dt_s)), BOTH))
+        for i, dt in enumerate(step_dt_s):
+            stance = (first_stance + i) % 2
+            contact = (stance == 0, stance == 1)
+            steps.append(Step(float(dt), KNOTS_PER_STEP, contact))
+        return cls(steps)
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def duration_s(self) -> float:
+        return float(self.step_t[-1])
+
+    def sample_at(self, t: float) -> int:
+        """Index of the sampling interval containing time t (beyond the end: virtual samples)."""
+        i = int(np.searchsorted(self.sample_t, t + 1e-12, side="right")) - 1
+        if i < len(self.sample_dt):
+            return max(i, 0)
+        extra = (t - self.sample_t[-1]) / self.steps[-1].dt_s
+        return len(self.sample_dt) + int(extra + 1e-9)
+
+    def _sample(self, i: int) -> tuple[float, Step, int]:
+        """dt, step and step index of sampling interval i, extending the last two steps."""
+        if i < len(self.sample_dt):
+            j = int(self.sample_step[i])
+            return float(self.sample_dt[i]), self.steps[j], j
+        # Past the end: alternate the final step's stance pattern (keeps walking in place).
+        last = self.steps[-1]
+        over = i - len(self.sample_dt)
+        k = over // last.n_samples
+        j = len(self.steps) + k
+        contact = last.contact if (k % 2 == 1 or all(last.contact)) else last.contact[::-1]
+        return last.dt_s, Step(last.dt_s, last.n_samples, contact), j
+
+    def sample_start(self, i: int) -> float:
+        """Start time of sampling interval i [s]."""
+        if i < len(self.sample_t):
+            return float(self.sample_t[i])
+        return float(self.sample_t[-1] + (i - len(self.sample_dt)) * self.steps[-1].dt_s)
+
+    def phase_at(self, t: float) -> GaitPhase:
+        i = self.sample_at(t)
+        _, step, j = self._sample(i)
+        if j < len(self.steps):
+            t0 = float(self.step_t[j])
+        else:
+            t0 = float(self.step_t[-1] + (j - len(self.steps)) * step.duration_s)
+        phase = min(max((t - t0) / step.duration_s, 0.0), 1.0 - 1e-12)
+        return GaitPhase(j, i, phase, step, t0)
+
+    def horizon(self, i0: int, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """dt (k,), contact (k, 2) and start times (k,) of sampling intervals i0 .. i0+k-1."""
+        dt = np.empty(k)
+        contact = np.empty((k, 2), bool)
+        t = np.empty(k)
+        for n in range(k):
+            dt[n], step, _ = self._sample(i0 + n)
+            contact[n] = step.contact
+            t[n] = self.sample_start(i0 + n)
+        return dt, contact, t
+
+    def step_dt(self) -> np.ndarray:
+        """Sampling time of each step (settle phase included)."""
+        return np.array([s.dt_s for s in self.steps])

@@ -1,0 +1,295 @@
+"""Adaptive-frequency force-and-moment MPC (paper eq. 8-9d).
+
+A QP over a horizon of ``k`` steps whose sampling times ``dt[0..k-1]`` may all differ: each step's
+A[i], B[i] is rebuilt from its own dt and predicted foot positions. The dynamics are condensed
+(x = S_x x_0 + S_u U), and eq. 9d (a swing foot exerts nothing) is applied by elimination: the
+decision variables are only the stance feet's inputs, 5 per stance foot and step (50 for a walking
+horizon of single supports, 100 standing). ``build`` makes the QP (tests inspect it), ``solve``
+solves it with ProxQP, warm-started while the number of variables stays the same.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import proxsuite
+
+from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
+from afmpc.errors import ConfigError, SolverError
+
+#: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
+DEFAULT_Q = (850.0, 600.0, 250.0, 300.0, 300.0, 350.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+_INF = 1e20
+_WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+
+
+@dataclass(frozen=True)
+class ContactLimits:
+    """Limits on one stance foot's 5-D input (eq. 9b-9c and the line foot).
+
+    Attributes:
+        mu: friction coefficient of the pyramid |F_x|, |F_y| <= mu F_z (world axes).
+        f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min).
+        toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m]; the ground's pitching
+            moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
+        yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z (torsional friction, narrow foot).
+    """
+
+    mu: float = 0.5
+    f_min_n: float = 1.0
+    f_max_n: float = 500.0
+    toe_m: float = 0.08
+    heel_m: float = 0.04
+    yaw_moment_arm_m: float = 0.04
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.mu <= 2.0:
+            raise ConfigError(f"mu must be in (0, 2], got {self.mu}")
+        if not 0.0 < self.f_min_n < self.f_max_n:
+            raise ConfigError(
+                f"force bounds need 0 < f_min_n < f_max_n, got {self.f_min_n}, {self.f_max_n}"
+            )
+        if self.toe_m <= 0.0 or self.heel_m <= 0.0 or self.yaw_moment_arm_m < 0.0:
+            raise ConfigError("toe_m and heel_m must be > 0 and yaw_moment_arm_m >= 0")
+
+    def rows(self) -> np.ndarray:
+        """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`."""
+        mu, mz = self.mu, self.mu * self.yaw_moment_arm_m
+        return np.array(
+            [
+                [1.0, 0.0, -mu, 0.0, 0.0],  # F_x - mu F_z <= 0
+                [-1.0, 0.0, -mu, 0.0, 0.0],  # -F_x - mu F_z <= 0
+                [0.0, 1.0, -mu, 0.0, 0.0],
+                [0.0, -1.0, -mu, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0, 0.0],  # F_z in [f_min, f_max], or [0, 0] in swing
+                [0.0, 0.0, -self.toe_m, -1.0, 0.0],  # -M_y - toe F_z <= 0
+                [0.0, 0.0, -self.heel_m, 1.0, 0.0],  # M_y - heel F_z <= 0
+                [0.0, 0.0, -mz, 0.0, 1.0],
+                [0.0, 0.0, -mz, 0.0, -1.0],
+            ]
+        )
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (9,) of :meth:`rows` for a stance foot."""
+        lo = np.full(9, -_INF)
+        hi = np.zeros(9)
+        lo[4], hi[4] = self.f_min_n, self.f_max_n
+        return lo, hi
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Weights and limits of the MPC.
+
+    Attributes:
+        horizon: number of prediction steps k (10 = one two-step gait cycle).
+        q_weights: diagonal of Q_i on the 12 physical states (gravity state unweighted).
+        r_weight: diagonal of R_i on every input (N^-2, (N m)^-2).
+        limits: contact limits of a stance foot.
+        srb: the single rigid body the MPC predicts with.
+        eps_abs: ProxQP absolute tolerance.
+        max_iter: ProxQP iteration limit.
+    """
+
+    horizon: int = 10
+    q_weights: tuple[float, ...] = DEFAULT_Q
+    r_weight: float = 1e-6
+    limits: ContactLimits = field(default_factory=ContactLimits)
+    srb: SrbParams = field(default_factory=SrbParams)
+    eps_abs: float = 1e-7
+    max_iter: int = 1000
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.horizon <= 50:
+            raise ConfigError(f"horizon must be in [1, 50], got {self.horizon}")
+        if len(self.q_weights) != NX or min(self.q_weights) < 0.0:
+            raise ConfigError(f"q_weights needs {NX} non-negative values")
+        if self.r_weight <= 0.0:
+            raise ConfigError(f"r_weight must be > 0, got {self.r_weight}")
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """What the MPC is told about the next k steps (from the gait scheduler or the plan).
+
+    Attributes:
+        dt: (k,) sampling time of each step [s], each in [0.02, 0.05] for walking.
+        contact: (k, 2) bool, foot n in stance during step i.
+        p_feet: (k, 2, 3) predicted contact points during step i [m].
+        x_ref: (k, 12) reference for x_{i+1}, the state at the end of step i.
+    """
+
+    dt: np.ndarray
+    contact: np.ndarray
+    p_feet: np.ndarray
+    x_ref: np.ndarray
+
+    def __post_init__(self) -> None:
+        k = len(self.dt)
+        shapes = {"contact": (k, 2), "p_feet": (k, 2, 3), "x_ref": (k, NX)}
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ConfigError(f"horizon {name} must have shape {shape}")
+        if np.any(np.asarray(self.dt) <= 0.0):
+            raise ConfigError("horizon dt must be > 0")
+
+
+@dataclass
+class MpcProblem:
+    """The condensed QP: minimize 1/2 z^T H z + g^T z  s.t.  l <= C z <= u.
+
+    z holds the stance inputs only; ``active`` (n_z,) maps them into the stacked inputs U (k*10,).
+    Also keeps the prediction X = S_x x_0 + S_u U (X stacks x_1..x_k, 15 each).
+    """
+
+    active: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    C: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    Sx: np.ndarray
+    Su: np.ndarray
+    x0: np.ndarray
+    horizon: Horizon
+
+    def predict(self, U: np.ndarray) -> np.ndarray:
+        """Predicted states (k, 15) for stacked inputs U (k*10,)."""
+        return (self.Sx @ self.x0 + self.Su @ U).reshape(-1, NX_AUG)
+
+    def inputs(self, z: np.ndarray) -> np.ndarray:
+        """Stacked inputs U (k, 10) of a decision vector z, zero for swing feet."""
+        U = np.zeros(self.Su.shape[1])
+        U[self.active] = z
+        return U.reshape(-1, NU)
+
+
+@dataclass
+class MpcSolution:
+    """Result of one MPC update."""
+
+    U: np.ndarray  # (k, 10) inputs over the horizon
+    X: np.ndarray  # (k, 15) predicted states x_1..x_k
+    status: str
+    ok: bool
+    build_ms: float
+    solve_ms: float
+    iterations: int
+
+    @property
+    def u0(self) -> np.ndarray:
+        """The input to apply now (10,)."""
+        return self.U[0]
+
+
+class Mpc:
+    """Adaptive-frequency MPC: ``solve(x0, horizon)`` once per sampling interval."""
+
+    def __init__(self, config: MpcConfig | None = None) -> None:
+        self.config = config if config is not None else MpcConfig()
+        self._rows = self.config.limits.rows()
+        self._row_lo, self._row_hi = self.config.limits.bounds()
+        q_aug = np.concatenate([self.config.q_weights, np.zeros(NX_AUG - NX)])
+        self._q_bar = np.tile(q_aug, self.config.horizon)
+        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._last: MpcSolution | None = None
+
+    def build(self, x0: np.ndarray, horizon: Horizon) -> MpcProblem:
+        """Condense the horizon into a QP (no solving)."""
+        cfg = self.config
+        k = cfg.horizon
+        if len(horizon.dt) != k:
+            raise ConfigError(f"horizon has {len(horizon.dt)} steps, the MPC expects {k}")
+        x0_aug = np.concatenate([x0, cfg.srb.gravity])
+        # Linearize each step about the reference (yaw, p_c): the lever arms p_n - p_c.
+        x_lin = np.vstack([x0[None], horizon.x_ref[:-1]])
+        Ad, Bd = discrete_horizon_matrices(
+            x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb
+        )
+        Sx = np.empty((k * NX_AUG, NX_AUG))
+        Su = np.zeros((k * NX_AUG, k * NU))
+        prev_x = np.eye(NX_AUG)
+        prev_u = np.zeros((NX_AUG, k * NU))
+        for i in range(k):
+            rows = slice(i * NX_AUG, (i + 1) * NX_AUG)
+            prev_x = Ad[i] @ prev_x
+            prev_u = Ad[i] @ prev_u
+            prev_u[:, i * NU : (i + 1) * NU] = Bd[i]
+            Sx[rows] = prev_x
+            Su[rows] = prev_u
+        contact = np.asarray(horizon.contact, bool)
+        active = (
+            np.concatenate(
+                [i * NU + foot_input_index(n) for i in range(k) for n in range(2) if contact[i, n]]
+            ).astype(int)
+            if contact.any()
+            else np.zeros(0, int)
+        )
+        n_feet = int(contact.sum())
+        C = np.kron(np.eye(n_feet), self._rows)
+        lo = np.tile(self._row_lo, n_feet)
+        hi = np.tile(self._row_hi, n_feet)
+        ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
+        Sz = Su[:, active]
+        QSz = self._q_bar[:, None] * Sz
+        H = 2.0 * (Sz.T @ QSz)
+        H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
+        g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
+        return MpcProblem(
+            active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon
+        )
+
+    def solve(self, x0: np.ndarray, horizon: Horizon) -> MpcSolution:
+        """Build and solve; on a solver failure keep the last feasible plan (shifted by one step).
+
+        Raises :class:`SolverError` only when the very first solve fails (nothing to fall back on).
+        """
+        t0 = time.perf_counter()
+        prob = self.build(x0, horizon)
+        t1 = time.perf_counter()
+        n, m = prob.H.shape[0], prob.C.shape[0]
+        if n == 0:
+            raise ConfigError("MPC horizon has no stance foot at any step: nothing to control")
+        qp = self._qp
+        if qp is None or qp.model.dim != n:
+            qp = proxsuite.proxqp.dense.QP(n, 0, m)
+            qp.settings.eps_abs = self.config.eps_abs
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.config.max_iter
+            qp.settings.verbose = False
+            qp.init(prob.H, prob.g, None, None, prob.C, prob.l, prob.u)
+            self._qp = qp
+        else:
+            qp.settings.initial_guess = (
+                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            )
+            qp.update(H=prob.H, g=prob.g, C=prob.C, l=prob.l, u=prob.u)
+        qp.solve()
+        t2 = time.perf_counter()
+        status = qp.results.info.status
+        ok = status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        build_ms, solve_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+        if ok:
+            U = prob.inputs(np.array(qp.results.x))
+            sol = MpcSolution(
+                U=U,
+                X=prob.predict(U.ravel()),
+                status=status.name,
+                ok=True,
+                build_ms=build_ms,
+                solve_ms=solve_ms,
+                iterations=int(qp.results.info.iter),
+            )
+            self._last = sol
+            return sol
+        if self._last is None:
+            raise SolverError("ProxQP (MPC)", status.name, "first solve, no earlier plan to keep")
+        # Keep the last feasible plan: drop its first step, repeat its last one.
+        last = self._last
+        U = np.vstack([last.U[1:], last.U[-1:]])
+        X = np.vstack([last.X[1:], last.X[-1:]])
+        self._last = MpcSolution(U, X, last.status, True, last.build_ms, last.solve_ms, 0)
+        self._qp = None  # re-initialize next time rather than warm-start from a failed state
+        return MpcSolution(U, X, status.name, False, build_ms, solve_ms, 0)
