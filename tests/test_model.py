@@ -329,19 +329,13 @@ def test_leg_ik_round_trips_fk(robot, leg):
 
 
 # Poses produced by FK from joints inside the limits (foot ahead of the hip, toe up / down, some
-# hip roll), for which leg_ik returns joints that do NOT reproduce the pose and raises nothing.
+# hip roll) on which an earlier fixed-point IK returned joints that missed the pose silently.
 _IK_SILENT_MISS = [
-    (1, [0.013, 0.086, -0.868, -0.717, 1.239]),  # misses by ~2e-5 (slow fixed point)
-    (0, [-0.2262, -0.247, -0.2396, -1.4213, 0.9811]),  # misses by ~0.17 (oscillating fixed point)
+    (1, [0.013, 0.086, -0.868, -0.717, 1.239]),
+    (0, [-0.2262, -0.247, -0.2396, -1.4213, 0.9811]),
 ]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG model.leg_ik: the hip-yaw/hip-roll fixed-point iteration oscillates (gain near or "
-    "below -1) when the foot is far ahead of/behind the hip and pitched; after 30 passes leg_ik "
-    "returns the unconverged iterate without checking, so FK misses the target and no IKError",
-)
 @pytest.mark.parametrize(("leg", "qj"), _IK_SILENT_MISS, ids=["R-slow", "L-oscillating"])
 def test_leg_ik_never_returns_a_pose_it_did_not_reach(robot, leg, qj):
     qj = np.asarray(qj)
@@ -359,6 +353,29 @@ def test_leg_ik_never_returns_a_pose_it_did_not_reach(robot, leg, qj):
     p2, yaw2, pitch2 = _foot_pose_in_trunk(robot, q_sol, leg)
     miss = max(np.abs(p2 - p).max(), abs(yaw2 - yaw), abs(pitch2 - pitch))
     assert miss < 1e-9, f"leg_ik solution misses the target pose by {miss:.2e}"
+
+
+@pytest.mark.parametrize("leg", [0, 1], ids=["L", "R"])
+def test_leg_ik_reaches_or_refuses_everywhere(robot, leg):
+    """Over the whole joint box: leg_ik either raises IKError or reproduces the foot pose."""
+    rng = np.random.default_rng(SEED + 30 + leg)
+    lo, hi = robot.q_min[5 * leg : 5 * leg + 5], robot.q_max[5 * leg : 5 * leg + 5]
+    worst, solved = 0.0, 0
+    for _ in range(200):
+        q_all = robot.nominal_q()
+        q_all[5 * leg : 5 * leg + 5] = rng.uniform(lo, hi)
+        p, yaw, pitch = _foot_pose_in_trunk(robot, q_all, leg)
+        try:
+            sol = robot.leg_ik(leg, p, yaw, pitch, check_limits=False)
+        except IKError:
+            continue
+        solved += 1
+        q_sol = q_all.copy()
+        q_sol[5 * leg : 5 * leg + 5] = sol
+        p2, yaw2, pitch2 = _foot_pose_in_trunk(robot, q_sol, leg)
+        worst = max(worst, np.abs(p2 - p).max(), abs(yaw2 - yaw), abs(pitch2 - pitch))
+    assert solved > 150
+    assert worst < 1e-9
 
 
 def test_whole_ik_nominal_stance(robot):

@@ -23,6 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import brentq
 
 from afmpc.errors import IKError
 
@@ -38,7 +39,8 @@ TRUNK_BODY = "trunk"
 ROOT_JOINT = "root"
 N_JOINTS = 10
 N_LEG = 5
-_IK_ITERATIONS = 30
+_IK_YAW_BRACKET_RAD = 1.0
+_IK_YAW_SAMPLES = 41
 
 #: Nominal standing joint angles of one leg [rad] (robot.md: thigh 45 deg, knee -90 deg, ankle 45 deg).
 NOMINAL_LEG_Q = np.array([0.0, 0.0, np.pi / 4, -np.pi / 2, np.pi / 4])
@@ -89,6 +91,21 @@ def pin_to_mj(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     qvel[0:3] = R @ v[0:3]
     qvel[3:] = v[3:]
     return qpos, qvel
+
+
+def _nearest_root(f, x0: float, half_width: float) -> float | None:
+    """Root of a scalar function nearest to x0 within x0 +- half_width (sampled, then Brent)."""
+    if f(x0) == 0.0:
+        return x0
+    xs = x0 + np.linspace(-half_width, half_width, _IK_YAW_SAMPLES)
+    fs = np.array([f(x) for x in xs])
+    brackets = [i for i in range(len(xs) - 1) if fs[i] == 0.0 or fs[i] * fs[i + 1] < 0.0]
+    if not brackets:
+        return None
+    i = min(brackets, key=lambda i: abs(0.5 * (xs[i] + xs[i + 1]) - x0))
+    if fs[i] == 0.0:
+        return float(xs[i])
+    return float(brentq(f, xs[i], xs[i + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
 
 
 @dataclass(frozen=True)
@@ -268,8 +285,10 @@ class RobotModel:
         c = self.leg_chains[leg]
         name = LEGS[leg]
         # Target direction of the foot's x axis in the trunk frame. It equals
-        # Rz(q1) Rx(q2) Ry(s) e_x with s = q3 + q4 + q5, so q1 and s depend on the hip roll q2, which
-        # depends on q1 through the position: a fixed point that converges in a few passes (q2 small).
+        # Rz(q1) Rx(q2) Ry(s) e_x with s = q3 + q4 + q5, and the hip roll q2 follows from the position
+        # once q1 is known, so the whole problem reduces to one equation in the hip yaw q1:
+        #   -sin(q1) d_x + cos(q1) d_y = sin(q2(q1)) sin(s(q1))   (the foot axis in the yaw frame),
+        # solved by bracketing around the flat-foot answer atan2(d_y, d_x).
         d = np.array(
             [
                 np.cos(foot_pitch) * np.cos(foot_yaw),
@@ -277,20 +296,20 @@ class RobotModel:
                 -np.sin(foot_pitch),
             ]
         )
-        q1, q2, s = foot_yaw, 0.0, foot_pitch
         p_target = np.asarray(p_foot_trunk, float)
-        for _ in range(_IK_ITERATIONS):
-            q2_new = self._hip_roll(c, name, q1, p_target)
-            sin_s = np.clip(-d[2] / np.cos(q2_new), -1.0, 1.0)
-            s = np.arcsin(sin_s)
-            # -sin(q1) d_x + cos(q1) d_y = sin(q2) sin(s): the foot axis seen in the yaw frame.
-            rho = np.hypot(d[0], d[1])
-            rhs = np.clip(np.sin(q2_new) * sin_s / max(rho, 1e-12), -1.0, 1.0)
-            q1_new = np.arctan2(d[1], d[0]) - np.arcsin(rhs)
-            done = abs(q1_new - q1) < 1e-13 and abs(q2_new - q2) < 1e-13
-            q1, q2 = q1_new, q2_new
-            if done:
-                break
+
+        def roll_and_pitch(q1: float) -> tuple[float, float]:
+            q2 = self._hip_roll(c, name, q1, p_target)
+            return q2, float(np.arcsin(np.clip(-d[2] / np.cos(q2), -1.0, 1.0)))
+
+        def residual(q1: float) -> float:
+            q2, s = roll_and_pitch(q1)
+            return -np.sin(q1) * d[0] + np.cos(q1) * d[1] - np.sin(q2) * np.sin(s)
+
+        q1 = _nearest_root(residual, float(np.arctan2(d[1], d[0])), _IK_YAW_BRACKET_RAD)
+        if q1 is None:
+            raise IKError(f"leg {name}: no hip yaw gives the requested foot heading")
+        q2, s = roll_and_pitch(q1)
         cr, sr = np.cos(q2), np.sin(q2)
         Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
         r = rot_z(q1).T @ (p_target - c.hip_yaw) - c.hip_roll
