@@ -1,0 +1,297 @@
+"""The adaptive-frequency trajectory optimization: symbolic twins, the optimum's physics, errors, CLI.
+
+The physical checks re-derive every property of a solved plan with independent code: the numpy
+discretization of ``afmpc.dynamics``, ``RobotModel.leg_ik`` and Pinocchio's Jacobians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from afmpc.cli import main
+from afmpc.dynamics import (
+    NX,
+    NX_AUG,
+    P_C,
+    THETA,
+    V_C,
+    SrbParams,
+    discrete_step_matrices,
+    foot_input_index,
+    force_index,
+    moment_index,
+)
+from afmpc.errors import ConfigError, InfeasiblePlanError
+from afmpc.terrain import Stone, Terrain, generate_course
+from afmpc.trajopt import (
+    KNOTS_PER_STEP,
+    LegKinematics,
+    TrajOptOptions,
+    discrete_step_function,
+    plan_trajectory,
+)
+
+K = KNOTS_PER_STEP
+OPTIONS = TrajOptOptions()
+
+
+def equal_gap_course(gap: float, n: int = 4) -> Terrain:
+    """Flat stones at equal centre distances, platforms laid out as ``generate_course`` does."""
+    start = Stone(x=0.6, top=0.0, size_x=1.6, size_y=1.0, shape="flat")
+    xs = start.x_max - 0.035 + gap * np.arange(1, n + 1)
+    stones = [Stone(x=float(x), top=0.0, size_x=0.07, size_y=0.6, shape="flat") for x in xs]
+    goal_rear = float(xs[-1]) + gap - 0.035
+    goal = Stone(x=goal_rear + 0.6, top=0.0, size_x=1.2, size_y=1.0, shape="flat")
+    return Terrain((start, *stones, goal))
+
+
+@pytest.fixture(scope="module")
+def course() -> Terrain:
+    return generate_course(3, 4)
+
+
+@pytest.fixture(scope="module")
+def plan(course):
+    return plan_trajectory(course)
+
+
+def trunk_configuration(x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    q_pin = np.empty(17)
+    q_pin[0:3] = x[P_C]
+    q_pin[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*x[THETA])).coeffs()
+    q_pin[7:] = q
+    return q_pin
+
+
+# ------------------------------------------------------------------ symbolic twins
+def test_casadi_fk_matches_pinocchio(robot):
+    rng = np.random.default_rng(0)
+    fks = [LegKinematics(robot, n).function for n in range(2)]
+    for _ in range(20):
+        rpy = rng.uniform(-0.4, 0.4, 3)
+        p_c = rng.uniform(-1, 1, 3)
+        q = rng.uniform(robot.q_min, robot.q_max)
+        q_pin = trunk_configuration(np.r_[rpy, p_c, np.zeros(6)], q)
+        feet = robot.foot_positions(q_pin)
+        rot = robot.foot_rotations(q_pin)
+        hips = robot.hip_positions(q_pin)
+        J = robot.foot_jacobians(q_pin)
+        for n in range(2):
+            p_sole, axis, p_hip, J_lin, J_ang = (
+                np.asarray(v) for v in fks[n](rpy, p_c, q[5 * n : 5 * n + 5])
+            )
+            cols = slice(6 + 5 * n, 11 + 5 * n)
+            np.testing.assert_allclose(p_sole.ravel(), feet[n], atol=1e-12)
+            np.testing.assert_allclose(axis.ravel(), rot[n][:, 0], atol=1e-12)
+            np.testing.assert_allclose(p_hip.ravel(), hips[n], atol=1e-12)
+            np.testing.assert_allclose(J_lin, J[n, :3, cols], atol=1e-12)
+            np.testing.assert_allclose(J_ang, J[n, 3:, cols], atol=1e-12)
+
+
+def test_casadi_discrete_step_matches_numpy():
+    rng = np.random.default_rng(1)
+    params = SrbParams()
+    step = discrete_step_function(params)
+    for _ in range(20):
+        x = rng.normal(size=NX) * 0.5
+        u = rng.normal(size=10) * 50
+        p_feet = rng.normal(size=(2, 3))
+        dt = rng.uniform(0.02, 0.05)
+        A, B = discrete_step_matrices(x[2], x[P_C], p_feet, dt, params)
+        x_aug = np.r_[x, params.gravity]
+        expected = (A @ x_aug + B @ u)[:NX]
+        got = np.asarray(step(x, u, p_feet.ravel(), dt)).ravel()
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    assert A.shape == (NX_AUG, NX_AUG)
+
+
+# ------------------------------------------------------------------ the optimum
+def test_equal_gaps_give_equal_periods():
+    gap = 0.24
+    p = plan_trajectory(equal_gap_course(gap))
+    on_stones = [l for l in range(p.n_steps) if 0 < p.step_stone[l] < 5]
+    assert len(on_stones) == 4
+    T = K * p.step_dt[on_stones]
+    np.testing.assert_allclose(T, gap / OPTIONS.speed_mps, rtol=0.05)
+    assert np.ptp(T) < 0.05 * T.mean()
+
+
+def test_plan_converged_and_starts_standing(plan, course, robot):
+    r = plan.report
+    assert r.success and r.status == "Solve_Succeeded"
+    assert r.max_violation < 1e-6
+    x0 = plan.x[0]
+    np.testing.assert_allclose(x0[V_C], 0.0, atol=1e-9)
+    np.testing.assert_allclose(x0[THETA], 0.0, atol=1e-9)
+    np.testing.assert_allclose(plan.p_foot[0, :, 0], course.start_foot_x, atol=1e-9)
+    height = x0[5] - plan.p_foot[0, :, 2].mean()
+    assert height == pytest.approx(robot.nominal_com_height_m(), abs=1e-6)
+    # end condition: on the goal platform at the commanded speed, level
+    assert plan.x[-1, 9] == pytest.approx(OPTIONS.speed_mps, abs=1e-6)
+    np.testing.assert_allclose(plan.x[-1, THETA], 0.0, atol=1e-6)
+    assert course.goal.contains(*plan.p_foot[-1, 0, :2]) and course.goal.contains(
+        *plan.p_foot[-1, 1, :2]
+    )
+
+
+def test_reintegrated_dynamics_reproduce_the_plan(plan):
+    params = SrbParams(mass_kg=plan.mass_kg, inertia_body=plan.inertia, gravity=plan.gravity)
+    worst = 0.0
+    for k in range(plan.n_intervals):
+        x = plan.x[k]
+        A, B = discrete_step_matrices(x[2], x[P_C], plan.p_foot[k], plan.dt[k], params)
+        x_next = (A @ np.r_[x, params.gravity] + B @ plan.u[k])[:NX]
+        worst = max(worst, float(np.max(np.abs(x_next - plan.x[k + 1]))))
+    assert worst < 1e-6
+
+
+def test_dt_within_bounds_and_equal_within_a_step(plan):
+    o = OPTIONS
+    assert np.all(plan.dt >= o.dt_min_s - 1e-8) and np.all(plan.dt <= o.dt_max_s + 1e-8)
+    per_step = plan.dt.reshape(plan.n_steps, K)
+    np.testing.assert_array_equal(per_step, per_step[:, :1].repeat(K, axis=1))
+    np.testing.assert_allclose(np.diff(plan.t), plan.dt, atol=1e-12)
+    # the periods adapt: stones at different distances need different steps
+    assert np.ptp(plan.step_dt) > 0.005
+
+
+def test_touchdowns_lie_on_their_stones(plan, course):
+    nominal = course.nominal()
+    P = plan.footholds()
+    for j, p in enumerate(P):
+        i = int(plan.step_stone[j])
+        for terrain in (nominal, course):
+            stone = terrain.stones[i]
+            assert stone.contains(p[0], p[1]), (j, i, p)
+        if 0 < i < len(course.stones) - 1:
+            # a stepping stone: its (nominal) centre and top
+            assert p[0] == pytest.approx(nominal.stones[i].x, abs=1e-9)
+            assert p[2] == pytest.approx(nominal.stones[i].top, abs=1e-9)
+        else:
+            # a platform: the whole line foot on it
+            stone = course.stones[i]
+            assert stone.x_min <= p[0] - OPTIONS.heel_m and p[0] + OPTIONS.toe_m <= stone.x_max
+    # every stepping stone is stepped on, in order
+    assert sorted(set(plan.step_stone) - {0, len(course.stones) - 1}) == list(
+        range(1, len(course.stones) - 1)
+    )
+    # the stance foot does not move during its step
+    for info in plan.step_schedule():
+        seg = plan.p_foot[K * info.index : K * info.index + K + 1, info.stance]
+        np.testing.assert_allclose(seg, np.broadcast_to(info.foothold, seg.shape), atol=1e-9)
+
+
+def test_foot_placement_rule_on_stones(plan, robot):
+    """Eq. 6g: touchdown on a stone at p_hip + (5 dt / 2) pdot_c, p_hip from Pinocchio."""
+    n_all = int(plan.step_stone.max()) + 1
+    for info in plan.step_schedule()[1:]:
+        if not 0 < info.stone < n_all - 1:
+            continue
+        k = K * info.index
+        q_pin = trunk_configuration(plan.x[k], plan.q[k])
+        hip = robot.hip_positions(q_pin)[info.stance]
+        expected = hip[:2] + 0.5 * info.duration * plan.x[k, 9:11]
+        np.testing.assert_allclose(info.foothold[:2], expected, atol=1e-6)
+
+
+def test_ik_of_plan_within_joint_limits(plan, robot):
+    for k in range(plan.n_intervals + 1):
+        x = plan.x[k]
+        R = pin.rpy.rpyToMatrix(*x[THETA])
+        d = R.T @ np.array([1.0, 0.0, 0.0])  # the plan keeps each foot level, heading +x
+        for n in range(2):
+            p_local = R.T @ (plan.p_foot[k, n] - x[P_C])
+            q = robot.leg_ik(n, p_local, np.arctan2(d[1], d[0]), np.arcsin(-d[2]))
+            np.testing.assert_allclose(q, plan.q[k, 5 * n : 5 * n + 5], atol=1e-6)
+    assert np.all(plan.q >= robot.q_min - 1e-8) and np.all(plan.q <= robot.q_max + 1e-8)
+
+
+def test_torques_and_contact_forces_within_limits(plan, robot):
+    o = OPTIONS
+    for k in range(plan.n_intervals):
+        x = plan.x[k]
+        q_pin = trunk_configuration(x, plan.q[k])
+        J_c = robot.contact_jacobians(q_pin, x[2])
+        for n in range(2):
+            u_n = plan.u[k, foot_input_index(n)]
+            if not plan.contact[k, n]:
+                np.testing.assert_array_equal(u_n, 0.0)  # the swing foot pushes nothing
+                continue
+            tau = J_c[n][:, 6 + 5 * n : 11 + 5 * n].T @ u_n
+            assert np.all(np.abs(tau) <= robot.tau_max[5 * n : 5 * n + 5] + 1e-6)
+            f, m = plan.u[k, force_index(n)], plan.u[k, moment_index(n)]
+            tol = 1e-6
+            assert -tol <= f[2] <= o.fz_max_n + tol
+            assert abs(f[0]) <= o.mu * f[2] + tol and abs(f[1]) <= o.mu * f[2] + tol
+            assert -o.toe_m * f[2] - tol <= m[0] <= o.heel_m * f[2] + tol
+            assert abs(m[1]) <= o.mu * o.yaw_moment_arm_m * f[2] + tol
+    assert np.all(plan.contact.sum(axis=1) == 1)  # single support throughout
+
+
+def test_speed_is_reached_before_the_stones(plan):
+    first_stone = next(l for l in range(plan.n_steps) if plan.step_stone[l] > 0)
+    v = plan.x[K * first_stone :, 9]
+    assert np.all(np.abs(v - OPTIONS.speed_mps) < 0.25)
+
+
+# ------------------------------------------------------------------ errors
+def test_infeasible_gap_names_the_stone():
+    stones = list(equal_gap_course(0.24).stones)
+    far = stones[3]
+    stones[3:] = [
+        Stone(x=s.x + 0.4, top=s.top, size_x=s.size_x, size_y=s.size_y, shape="flat")
+        for s in stones[3:]
+    ]
+    assert far.x + 0.4 == stones[3].x
+    with pytest.raises(InfeasiblePlanError, match=r"^stone 3: 0\.640 m from stone 2, longer"):
+        plan_trajectory(Terrain(tuple(stones)))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"mu": -0.1}, "mu"), ({"dt_max_s": 0.01}, "dt_max_s"), ({"goal_steps": 0}, "goal_steps"),
+     ({"speed_mps": float("nan")}, "speed_mps"), ({"runup_steps": 1.5}, "runup_steps")],
+)
+def test_bad_option_is_a_one_line_config_error(kwargs, field):
+    with pytest.raises(ConfigError, match=f"^TrajOptOptions: '{field}' must be") as exc:
+        TrajOptOptions(**kwargs)
+    assert "\n" not in str(exc.value)
+
+
+# ------------------------------------------------------------------ CLI
+def test_cli_plans_a_course(tmp_path, course, capsys):
+    path = tmp_path / "course.json"
+    course.save(path)
+    out = tmp_path / "p.npz"
+    assert main(["plan", str(path), "-o", str(out), "--plot"]) == 0
+    text = capsys.readouterr().out
+    for needle in ("Solve_Succeeded", "solve time", "step periods", "worst constraint violation"):
+        assert needle in text
+    assert out.exists() and out.with_suffix(".png").stat().st_size > 10_000
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{", encoding="utf-8")
+    assert main(["plan", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("afmpc plan: error: terrain file") and "\n" not in err
+
+    stones = list(equal_gap_course(0.24).stones)
+    stones[2:] = [
+        Stone(x=s.x + 0.5, top=s.top, size_x=s.size_x, size_y=s.size_y, shape="flat")
+        for s in stones[2:]
+    ]
+    far = tmp_path / "far.json"
+    Terrain(tuple(stones)).save(far)
+    assert main(["plan", str(far), "-o", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("afmpc plan: error: stone 2:") and "\n" not in err
+    assert not (tmp_path / "x.npz").exists()
+
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", str(far), "--speed", "-1"])
+    assert exc.value.code == 2
+    assert "--speed must be in" in capsys.readouterr().err
