@@ -28,7 +28,7 @@ CONTROLLERS = ("mpc", "mpc+wbc")
 class Reference(Protocol):
     """What the controller tracks: a body trajectory and the footholds of every step."""
 
-    def body(self, t: float) -> BodyTarget:
+    def body(self, t: float, state: RobotState) -> BodyTarget:
         """Desired trunk CoM and orientation at time t (the 1 kHz reference)."""
         ...
 
@@ -161,7 +161,7 @@ class LocomotionController:
             if not stance[foot]:
                 u_mpc[foot_input_index(foot)] = 0.0
 
-        target = self.reference.body(state.t)
+        target = self.reference.body(state.t, state)
         tau = np.zeros(10)
         wbc_ms = 0.0
         wbc_ok = True
@@ -235,46 +235,3 @@ class LocomotionController:
             wbc_ok=wbc_ok,
         )
         return tau, info
-
-
-@dataclass(frozen=True)
-class HeightReference:
-    """Double stance, feet fixed, sinusoidal CoM height command (the Fig. 5 experiment).
-
-    z(t) = z0 + amplitude * sin(2 pi f t) after ``start_s`` (constant before).
-    """
-
-    p0: np.ndarray  # initial CoM position (3,)
-    feet: np.ndarray  # (2, 3) foot positions (they do not move)
-    amplitude_m: float = 0.05
-    frequency_hz: float = 1.0
-    start_s: float = 0.5
-
-    def _z(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        t = np.asarray(t, float)
-        w = 2.0 * np.pi * self.frequency_hz
-        tau = np.maximum(t - self.start_s, 0.0)
-        on = t >= self.start_s
-        z = self.p0[2] + self.amplitude_m * np.sin(w * tau) * on
-        dz = self.amplitude_m * w * np.cos(w * tau) * on
-        ddz = -self.amplitude_m * w * w * np.sin(w * tau) * on
-        return z, dz, ddz
-
-    def body(self, t: float) -> BodyTarget:
-        z, dz, ddz = self._z(np.array([t]))
-        p = self.p0.copy()
-        p[2] = z[0]
-        return BodyTarget(p=p, v=np.array([0.0, 0.0, dz[0]]), a=np.array([0.0, 0.0, ddz[0]]))
-
-    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
-        z, dz, _ = self._z(t)
-        x = np.zeros((len(t), 12))
-        x[:, 3:6] = self.p0
-        x[:, 5] = z
-        x[:, 11] = dz
-        return x
-
-    def foothold(
-        self, step_index: int, foot: int, state: RobotState, robot: RobotModel
-    ) -> np.ndarray:
-        return self.feet[foot]

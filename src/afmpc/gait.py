@@ -172,6 +172,16 @@ class GaitSchedule:
             t[n] = self.sample_start(i0 + n)
         return dt, contact, t
 
+    def step_duration(self, j: int) -> float:
+        """Duration of step j [s] (past the end: the last step's)."""
+        return self.steps[min(j, len(self.steps) - 1)].duration_s
+
+    def step_end(self, j: int) -> float:
+        """End time of step j [s] (past the end: continuing with the last step's duration)."""
+        if j < len(self.steps):
+            return float(self.step_t[j + 1])
+        return float(self.step_t[-1] + (j + 1 - len(self.steps)) * self.steps[-1].duration_s)
+
     def step_dt(self) -> np.ndarray:
         """Sampling time of each step (settle phase included)."""
         return np.array([s.dt_s for s in self.steps])

@@ -35,6 +35,8 @@ class ContactLimits:
         toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m]; the ground's pitching
             moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
         yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z (torsional friction, narrow foot).
+        cop_margin: fraction of the toe and heel lengths the centre of pressure may use; 1 allows
+            it at the very edge, where any disturbance tips the foot.
     """
 
     mu: float = 0.5
@@ -43,6 +45,7 @@ class ContactLimits:
     toe_m: float = 0.08
     heel_m: float = 0.04
     yaw_moment_arm_m: float = 0.04
+    cop_margin: float = 0.7
 
     def __post_init__(self) -> None:
         if not 0.0 < self.mu <= 2.0:
@@ -53,10 +56,13 @@ class ContactLimits:
             )
         if self.toe_m <= 0.0 or self.heel_m <= 0.0 or self.yaw_moment_arm_m < 0.0:
             raise ConfigError("toe_m and heel_m must be > 0 and yaw_moment_arm_m >= 0")
+        if not 0.0 <= self.cop_margin <= 1.0:
+            raise ConfigError(f"cop_margin must be in [0, 1], got {self.cop_margin}")
 
     def rows(self) -> np.ndarray:
         """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`."""
         mu, mz = self.mu, self.mu * self.yaw_moment_arm_m
+        toe, heel = self.cop_margin * self.toe_m, self.cop_margin * self.heel_m
         return np.array(
             [
                 [1.0, 0.0, -mu, 0.0, 0.0],  # F_x - mu F_z <= 0
@@ -64,8 +70,8 @@ class ContactLimits:
                 [0.0, 1.0, -mu, 0.0, 0.0],
                 [0.0, -1.0, -mu, 0.0, 0.0],
                 [0.0, 0.0, 1.0, 0.0, 0.0],  # F_z in [f_min, f_max], or [0, 0] in swing
-                [0.0, 0.0, -self.toe_m, -1.0, 0.0],  # -M_y - toe F_z <= 0
-                [0.0, 0.0, -self.heel_m, 1.0, 0.0],  # M_y - heel F_z <= 0
+                [0.0, 0.0, -toe, -1.0, 0.0],  # -M_y - toe F_z <= 0
+                [0.0, 0.0, -heel, 1.0, 0.0],  # M_y - heel F_z <= 0
                 [0.0, 0.0, -mz, 0.0, 1.0],
                 [0.0, 0.0, -mz, 0.0, -1.0],
             ]

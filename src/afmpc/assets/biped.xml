@@ -17,7 +17,7 @@
     <default class="ankle"><joint axis="0 1 0" range="-1.31 1.31"/></default>
     <default class="visual"><geom contype="0" conaffinity="0" group="1" density="0" rgba="0.25 0.27 0.3 1"/></default>
     <default class="leg_collision"><geom type="capsule" size="0.018" contype="1" conaffinity="0" group="3" density="0" rgba="0.5 0.52 0.55 1"/></default>
-    <default class="foot"><geom type="capsule" size="0.01" contype="1" conaffinity="0" density="0" friction="1.0 0.02 0.001" rgba="0.85 0.35 0.1 1" condim="6"/></default>
+    <default class="foot"><geom type="capsule" size="0.01" contype="1" conaffinity="0" density="0" friction="1.0 0.02 0.001" rgba="0.85 0.35 0.1 1" condim="6" solref="0.004 1" solimp="0.95 0.99 0.001"/></default>
   </default>
   <worldbody>
     <body name="trunk" pos="0 0 0.6">
@@ -46,7 +46,7 @@
               <body name="L_foot_link" pos="0 0 -0.22">
                 <joint name="L_ankle" class="ankle"/>
                 <inertial pos="0.02 0 -0.03" mass="0.06" diaginertia="1e-5 8e-5 8e-5"/>
-                <geom name="L_foot" class="foot" fromto="-0.03 0 -0.03 0.07 0 -0.03"/>
+                <geom name="L_foot" class="foot" fromto="-0.04 0 -0.03 0.08 0 -0.03"/>
                 <geom class="visual" type="box" size="0.012 0.01 0.015" pos="0 0 -0.015"/>
                 <site name="L_foot_center" pos="0 0 -0.04" size="0.006"/>
                 <site name="L_toe" pos="0.08 0 -0.04" size="0.004"/>
@@ -78,7 +78,7 @@
               <body name="R_foot_link" pos="0 0 -0.22">
                 <joint name="R_ankle" class="ankle"/>
                 <inertial pos="0.02 0 -0.03" mass="0.06" diaginertia="1e-5 8e-5 8e-5"/>
-                <geom name="R_foot" class="foot" fromto="-0.03 0 -0.03 0.07 0 -0.03"/>
+                <geom name="R_foot" class="foot" fromto="-0.04 0 -0.03 0.08 0 -0.03"/>
                 <geom class="visual" type="box" size="0.012 0.01 0.015" pos="0 0 -0.015"/>
                 <site name="R_foot_center" pos="0 0 -0.04" size="0.006"/>
                 <site name="R_toe" pos="0.08 0 -0.04" size="0.004"/>

@@ -1,0 +1,157 @@
+"""What the controller tracks: body trajectory for MPC and WBC, and the foothold of every step.
+
+* :class:`HeightReference`: double stance, sinusoidal CoM height (the Fig. 5 experiment).
+* :class:`VelocityReference`: walking at a commanded forward speed (ramped up from standstill), with
+  footholds from the inverted-pendulum policy of eq. 6g plus velocity feedback (robot.md).
+* ``PlanReference`` in :mod:`afmpc.tracking`: the optimized plan, interpolated to 1 kHz.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from afmpc.gait import GaitSchedule
+from afmpc.model import RobotModel, rot_z
+from afmpc.sim import RobotState
+from afmpc.swing import foothold
+from afmpc.wbc import BodyTarget
+
+
+@dataclass(frozen=True)
+class HeightReference:
+    """Double stance, feet fixed, z(t) = z0 + amplitude sin(2 pi f (t - start)) after ``start_s``."""
+
+    p0: np.ndarray  # initial CoM position (3,) [m]
+    feet: np.ndarray  # (2, 3) foot positions [m] (they do not move)
+    amplitude_m: float = 0.05
+    frequency_hz: float = 1.0
+    start_s: float = 0.5
+
+    def height(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Commanded height, vertical velocity and acceleration at times t."""
+        t = np.asarray(t, float)
+        w = 2.0 * np.pi * self.frequency_hz
+        tau = np.maximum(t - self.start_s, 0.0)
+        on = t >= self.start_s
+        z = self.p0[2] + self.amplitude_m * np.sin(w * tau) * on
+        dz = self.amplitude_m * w * np.cos(w * tau) * on
+        ddz = -self.amplitude_m * w * w * np.sin(w * tau) * on
+        return z, dz, ddz
+
+    def body(self, t: float, state: RobotState) -> BodyTarget:
+        z, dz, ddz = self.height(np.array([t]))
+        p = self.p0.copy()
+        p[2] = z[0]
+        return BodyTarget(p=p, v=np.array([0.0, 0.0, dz[0]]), a=np.array([0.0, 0.0, ddz[0]]))
+
+    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+        z, dz, _ = self.height(t)
+        x = np.zeros((len(t), 12))
+        x[:, 3:6] = self.p0
+        x[:, 5] = z
+        x[:, 11] = dz
+        return x
+
+    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
+        return self.feet[foot]
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Forward speed command: 0 until ``start_s``, linear ramp over ``ramp_s``, then ``speed_mps``."""
+
+    speed_mps: float
+    start_s: float = 0.0
+    ramp_s: float = 1.0
+
+    def speed(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)
+        if self.ramp_s <= 0.0:
+            return np.where(t >= self.start_s, self.speed_mps, 0.0)
+        return self.speed_mps * np.clip((t - self.start_s) / self.ramp_s, 0.0, 1.0)
+
+    def distance(self, t: np.ndarray) -> np.ndarray:
+        """Distance covered by the command from time 0 to t [m]."""
+        t = np.asarray(t, float)
+        tr = np.clip(t - self.start_s, 0.0, None)
+        if self.ramp_s <= 0.0:
+            return self.speed_mps * tr
+        ramp = np.minimum(tr, self.ramp_s)
+        return self.speed_mps * (0.5 * ramp**2 / self.ramp_s + np.maximum(tr - self.ramp_s, 0.0))
+
+
+class VelocityReference:
+    """Walking at a commanded speed along +x at constant height, footholds from the policy.
+
+    The position reference integrates the speed command but is kept within ``max_lead_m`` of the
+    robot, so a robot that falls behind is not yanked forward. Foot heights come from
+    ``ground_height`` (the nominal map: the robot does not know the true stone tops).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        schedule: GaitSchedule,
+        profile: SpeedProfile,
+        p0: np.ndarray,
+        ground_height: Callable[[float], float] = lambda x: 0.0,
+        feedback_gain_s: float = 0.03,
+        max_lead_m: float = 0.10,
+    ) -> None:
+        self.robot = robot
+        self.schedule = schedule
+        self.profile = profile
+        self.p0 = np.asarray(p0, float).copy()
+        self.ground_height = ground_height
+        self.feedback_gain_s = feedback_gain_s
+        self.max_lead_m = max_lead_m
+        q = robot.standing_configuration()
+        hips = robot.hip_positions(q)
+        self._hip_offset = hips - q[0:3]  # (2, 3) hips relative to the trunk CoM, trunk frame
+
+    def _p_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+        p = np.empty((len(t), 3))
+        p[:, 0] = self.p0[0] + self.profile.distance(t)
+        p[:, 1] = self.p0[1]
+        p[:, 2] = self.p0[2]
+        lead = self.max_lead_m
+        now = self.p0[0] + float(self.profile.distance(state.t))
+        shift = np.clip(state.x[3] - now, -lead, lead) - (state.x[3] - now)
+        p[:, 0] -= shift  # keep the reference within max_lead of the robot
+        return p
+
+    def body(self, t: float, state: RobotState) -> BodyTarget:
+        p = self._p_ref(np.array([t]), state)[0]
+        v = np.array([float(self.profile.speed(t)), 0.0, 0.0])
+        return BodyTarget(p=p, v=v)
+
+    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+        x = np.zeros((len(t), 12))
+        x[:, 3:6] = self._p_ref(t, state)
+        x[:, 9] = self.profile.speed(t)
+        return x
+
+    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
+        """Touchdown point of ``foot`` at the end of step ``step_index``'s swing (eq. 6g + feedback)."""
+        sched = self.schedule
+        t_td = sched.step_end(step_index)
+        t_stance = sched.step_duration(step_index + 1)
+        t_prev = sched.step_duration(step_index)
+        phase = sched.phase_at(state.t)
+        yaw = state.x[2]
+        offset = rot_z(yaw) @ self._hip_offset[foot]
+        v_des = np.array([float(self.profile.speed(t_td)), 0.0])
+        if step_index <= phase.step_index:
+            # The current swing: hip where it will be at touchdown, at the measured speed.
+            remaining = max(t_td - state.t, 0.0)
+            v = state.x[9:11]
+            p_hip = state.x[3:5] + offset[:2] + v * remaining
+            xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s)
+        else:
+            # Later steps (MPC prediction): the reference body at that touchdown.
+            p = self._p_ref(np.array([t_td]), state)[0]
+            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s)
+        return np.array([xy[0], xy[1], self.ground_height(xy[0])])
