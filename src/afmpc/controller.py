@@ -36,9 +36,7 @@ class Reference(Protocol):
         """MPC reference states (len(t), 12) at the given times."""
         ...
 
-    def foothold(
-        self, step_index: int, foot: int, state: RobotState, robot: RobotModel
-    ) -> np.ndarray:
+    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
         """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
         ...
 
@@ -82,6 +80,7 @@ class ControlInfo:
     wbc_ms: float
     mpc_ok: bool
     wbc_ok: bool
+    target: BodyTarget
 
 
 class LocomotionController:
@@ -105,6 +104,13 @@ class LocomotionController:
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
         self.mpc_failures = 0
         self.wbc_failures = 0
+
+    def set_schedule(self, schedule: GaitSchedule) -> None:
+        """Replace the gait schedule (periods chosen online); the reference follows it too."""
+        self.schedule = schedule
+        if hasattr(self.reference, "schedule"):
+            self.reference.schedule = schedule
+        self._sample = -1  # re-solve the MPC at once with the new sampling times
 
     # ------------------------------------------------------------------ MPC
     def _predicted_feet(
@@ -180,9 +186,7 @@ class LocomotionController:
             for foot in range(2):
                 if stance[foot]:
                     cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
-                    tau[cols.start - 6 : cols.stop - 6] = (
-                        -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
-                    )
+                    tau[cols.start - 6 : cols.stop - 6] = -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
             u_applied = u_mpc
             bias = robot.nonlinear_effects(q, v)[6:] if cfg.swing_bias_compensation else None
 
@@ -233,5 +237,6 @@ class LocomotionController:
             wbc_ms=wbc_ms,
             mpc_ok=self._solution.ok,
             wbc_ok=wbc_ok,
+            target=target,
         )
         return tau, info

@@ -20,6 +20,8 @@ KNOTS_PER_STEP = 5
 DT_MIN_S = 0.02
 DT_MAX_S = 0.05
 BOTH = (True, True)
+#: Slack on the dt bounds for periods that come from a solver (IPOPT keeps bounds to ~1e-8).
+_DT_TOL_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -108,7 +110,7 @@ class GaitSchedule:
             settle_dt_s: sampling time during the settle phase [s].
         """
         for i, dt in enumerate(step_dt_s):
-            if not DT_MIN_S - 1e-9 <= dt <= DT_MAX_S + 1e-9:
+            if not DT_MIN_S - _DT_TOL_S <= dt <= DT_MAX_S + _DT_TOL_S:
                 raise ConfigError(f"step {i}: dt {dt:.4f} s outside [{DT_MIN_S}, {DT_MAX_S}] s")
         steps = []
         if settle_s > 0.0:
