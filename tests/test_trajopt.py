@@ -23,7 +23,7 @@ from afmpc.dynamics import (
     force_index,
     moment_index,
 )
-from afmpc.errors import ConfigError, InfeasiblePlanError
+from afmpc.errors import ConfigError, InfeasiblePlanError, SolverError
 from afmpc.terrain import Stone, Terrain, generate_course
 from afmpc.trajopt import (
     KNOTS_PER_STEP,
@@ -247,6 +247,13 @@ def test_infeasible_gap_names_the_stone():
     assert far.x + 0.4 == stones[3].x
     with pytest.raises(InfeasiblePlanError, match=r"^stone 3: 0\.640 m from stone 2, longer"):
         plan_trajectory(Terrain(tuple(stones)))
+
+
+def test_solver_failure_is_a_solver_error():
+    # three IPOPT iterations cannot converge from the guess: the status must reach the caller
+    options = TrajOptOptions(max_iter=3)
+    with pytest.raises(SolverError, match=r"^ipopt failed: Maximum_Iterations_Exceeded \(3 it"):
+        plan_trajectory(equal_gap_course(0.24, n=1), options)
 
 
 @pytest.mark.parametrize(

@@ -96,7 +96,7 @@ class Trajectory:
     contact: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare fields explicitly
 class Plan:
     """Optimal CoM trajectory, footholds, joint angles, inputs and gait periods of one course.
 

@@ -419,10 +419,69 @@ class TrajOptProblem:
         self.build_time_s = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ build
+    def _knot_function(self) -> ca.Function:
+        """Per knot: kinematics (eq. 6e) residuals (10), the state's cost terms, both hips (6)."""
+        o = self.options
+        x, pf, q = ca.SX.sym("x", NX), ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10)
+        y_ref, z_ref = ca.SX.sym("y_ref"), ca.SX.sym("z_ref")
+        g, hips = [], []
+        for n in range(2):
+            p_sole, axis, p_hip, _, _ = self.legs[n].function(
+                x[THETA], x[P_C], q[5 * n : 5 * n + 5]
+            )
+            # the joints put the sole at the foot position, the foot level and heading +x
+            g += [p_sole - pf[3 * n : 3 * n + 3], axis[1:3]]
+            hips.append(p_hip)
+        v = x[V_C]
+        cost = (
+            o.w_speed * (v[0] - o.speed_mps) ** 2
+            + o.w_lateral_speed * v[1] ** 2
+            + o.w_vertical_speed * v[2] ** 2
+            + o.w_omega * ca.sumsqr(x[OMEGA])
+            + o.w_lateral_position * (x[P_C][1] - y_ref) ** 2
+            + o.w_height * (x[P_C][2] - z_ref) ** 2
+        )
+        return ca.Function(
+            "knot", [x, pf, q, y_ref, z_ref], [ca.vertcat(*g), cost, ca.vertcat(*hips)]
+        )
+
+    def _interval_function(self, s: int) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+        """Per interval with stance foot ``s``: dynamics defect (12), friction pyramid (4),
+        line-foot moments (4), stance-leg torques (5) with their bounds, and the input's cost."""
+        o = self.options
+        x, x_next = ca.SX.sym("x", NX), ca.SX.sym("x_next", NX)
+        pf, q, u, dt = ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10), ca.SX.sym("u", NU), ca.SX.sym("dt")
+        f, m = u[force_index(s)], u[moment_index(s)]
+        fz = f[2]
+        mz_max = o.mu * o.yaw_moment_arm_m
+        _, _, _, J_lin, J_ang = self.legs[s].function(x[THETA], x[P_C], q[5 * s : 5 * s + 5])
+        Lw = _rot(2, x[THETA][2]) @ ca.DM(L_SELECT)
+        tau = J_lin.T @ f + J_ang.T @ (Lw @ m)
+        tau_max = self.model.tau_max[5 * s : 5 * s + 5]
+        g = ca.vertcat(
+            # eq. 1-3 discretized with this interval's dt (multiple-shooting defect)
+            x_next - discrete_step(x, u, pf, dt, self.params),
+            # friction pyramid (9b); F_z's bounds are variable bounds
+            f[0] - o.mu * fz, -f[0] - o.mu * fz, f[1] - o.mu * fz, -f[1] - o.mu * fz,
+            # line foot: centre of pressure on the sole, torsional friction
+            -m[0] - o.toe_m * fz, m[0] - o.heel_m * fz, m[1] - mz_max * fz, -m[1] - mz_max * fz,
+            # eq. 6f: joint torques of the stance leg
+            tau,
+        )
+        lo = np.r_[np.zeros(NX), np.full(8, -np.inf), -tau_max]
+        hi = np.r_[np.zeros(NX), np.zeros(8), tau_max]
+        cost = o.w_force * ca.sumsqr(f) + o.w_moment * ca.sumsqr(m)
+        fn = ca.Function(f"interval_{LEGS[s]}", [x, x_next, pf, q, u, dt], [g, cost])
+        return fn, lo, hi
+
     def _build(self) -> None:
         o, lay = self.options, self.layout
         N, S, K = lay.n_intervals, self.n_steps, KNOTS_PER_STEP
         idx = self.index
+        # One SX graph (the mapped per-knot functions are inlined): IPOPT then evaluates plain SX
+        # derivatives. Measured on 4 stones: SX builds in 1.1 s and solves in 0.25 s; an MX graph of
+        # the same mapped functions builds in 0.24 s but solves in 0.94 s (MX Hessian evaluation),
+        # and the build is paid once per gait layout (see ``build_problem``).
         w = ca.SX.sym("w", idx.size)
         X = ca.reshape(w[idx.x : idx.p_foot], NX, N + 1)
         PF = ca.reshape(w[idx.p_foot : idx.q], 6, N + 1)
@@ -433,71 +492,48 @@ class TrajOptProblem:
         # nominal CoM height over the stance foot's surface (see ``references``)
         ref = ca.SX.sym("ref", 1 + N + 1)
 
-        g: list[ca.SX] = []
+        g: list = []
         lbg: list[np.ndarray] = []
         ubg: list[np.ndarray] = []
 
-        def add(expr: ca.SX, lo, hi) -> None:
+        def add(expr, lo, hi) -> None:
             g.append(expr)
             m = expr.shape[0]
             lbg.append(np.broadcast_to(np.asarray(lo, float), (m,)).copy())
             ubg.append(np.broadcast_to(np.asarray(hi, float), (m,)).copy())
 
-        tau_max = self.model.tau_max
-        cost = 0
-        fk = [[None, None] for _ in range(N + 1)]
-        for k in range(N + 1):
-            xk = X[:, k]
-            for n in range(2):
-                p_sole, axis, p_hip, J_lin, J_ang = self.legs[n].function(
-                    xk[THETA], xk[P_C], Q[5 * n : 5 * n + 5, k]
-                )
-                fk[k][n] = (p_hip, J_lin, J_ang)
-                # eq. 6e: the joints put the sole at the foot position, the foot level and heading +x
-                add(p_sole - PF[3 * n : 3 * n + 3, k], 0.0, 0.0)
-                add(axis[1:3], 0.0, 0.0)
-            v = xk[V_C]
-            cost += o.w_speed * (v[0] - o.speed_mps) ** 2
-            cost += o.w_lateral_speed * v[1] ** 2 + o.w_vertical_speed * v[2] ** 2
-            cost += o.w_omega * ca.sumsqr(xk[OMEGA])
-            cost += o.w_lateral_position * (xk[P_C][1] - ref[0]) ** 2
-            cost += o.w_height * (xk[P_C][2] - ref[1 + k]) ** 2
+        knot = self._knot_function().map(N + 1)
+        g_knot, c_knot, hips = knot(X, PF, Q, ca.repmat(ref[0], 1, N + 1), ref[1:].T)
+        add(ca.vec(g_knot), 0.0, 0.0)
+        cost = ca.sum2(c_knot)
+
+        dt_k = ca.vertcat(*[DT[k // K] for k in range(N)]).T  # (1, N): the step's dt per interval
+        for s in range(2):
+            cols = [k for k in range(N) if lay.stance_leg(k // K) == s]
+            fn, lo, hi = self._interval_function(s)
+            cols1 = [k + 1 for k in cols]
+            g_int, c_int = fn.map(len(cols))(
+                X[:, cols], X[:, cols1], PF[:, cols], Q[:, cols], U[:, cols], dt_k[:, cols]
+            )
+            add(ca.vec(g_int), np.tile(lo, len(cols)), np.tile(hi, len(cols)))
+            cost += ca.sum2(c_int)
 
         for l in range(S):
             s = lay.stance_leg(l)
             sw = 1 - s
-            dt = DT[l]
             if l > 0:
                 cost += o.w_period_change * (DT[l] - DT[l - 1]) ** 2
-            for j in range(K):
-                k = K * l + j
-                uk = U[:, k]
-                # eq. 1-3 discretized with this interval's dt (multiple-shooting defect)
-                add(X[:, k + 1] - discrete_step(X[:, k], uk, PF[:, k], dt, self.params), 0, 0)
-                f = uk[force_index(s)]
-                m = uk[moment_index(s)]
-                cost += o.w_force * ca.sumsqr(f) + o.w_moment * ca.sumsqr(m)
-                fz = f[2]
-                # friction pyramid (9b) and line-foot moments; F_z bounds are variable bounds
-                add(ca.vertcat(f[0] - o.mu * fz, -f[0] - o.mu * fz,
-                               f[1] - o.mu * fz, -f[1] - o.mu * fz), -np.inf, 0.0)
-                add(ca.vertcat(-m[0] - o.toe_m * fz, m[0] - o.heel_m * fz), -np.inf, 0.0)
-                mz_max = o.mu * o.yaw_moment_arm_m
-                add(ca.vertcat(m[1] - mz_max * fz, -m[1] - mz_max * fz), -np.inf, 0.0)
-                # eq. 6f: joint torques of the stance leg
-                _, J_lin, J_ang = fk[k][s]
-                Lw = _rot(2, X[THETA, k][2]) @ ca.DM(L_SELECT)
-                tau = J_lin.T @ f + J_ang.T @ (Lw @ m)
-                add(tau, -tau_max[5 * s : 5 * s + 5], tau_max[5 * s : 5 * s + 5])
-                # the stance foot stays put
-                add(PF[3 * s : 3 * s + 3, k + 1] - PF[3 * s : 3 * s + 3, k], 0.0, 0.0)
+            # the stance foot stays put
+            ks = range(K * l + 1, K * l + K + 1)
+            add(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, K * l], 1, K)),
+                0.0, 0.0)
             # the swing foot follows a fixed-shape arc from lift-off (knot Kl) to touchdown
             p_lo = PF[3 * sw : 3 * sw + 3, K * l]
             p_td = PF[3 * sw : 3 * sw + 3, K * (l + 1)]
             for j in range(1, K):
                 r = j / K
-                arc = (1 - r) * p_lo + r * p_td + ca.vertcat(0, 0, 4 * o.swing_height_m * r * (1 - r))
-                add(PF[3 * sw : 3 * sw + 3, K * l + j] - arc, 0.0, 0.0)
+                lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
+                add(PF[3 * sw : 3 * sw + 3, K * l + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
 
         # eq. 6g at every touchdown on a stepping stone (footholds P_l, l >= 1, land at knot K l)
         for l in range(1, S + 1):
@@ -506,9 +542,9 @@ class TrajOptProblem:
             k = K * l
             n = lay.stance_leg(l)
             t_stance = K * DT[min(l, S - 1)]
-            p_hip = fk[k][n][0]
-            v = X[V_C, k]
-            add(PF[3 * n : 3 * n + 2, k] - p_hip[0:2] - (t_stance / 2) * v[0:2], 0.0, 0.0)
+            p_hip = hips[3 * n : 3 * n + 2, k]
+            v = X[9:11, k]
+            add(PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v, 0.0, 0.0)
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)
@@ -759,12 +795,14 @@ class TrajOptProblem:
 def check_feasibility(terrain: Terrain, options: TrajOptOptions, layout: GaitLayout) -> None:
     """Refuse, before solving, a (nominal) course no period in the dt bounds can cross at the speed.
 
-    With the foot-placement rule (6g) a step between footholds is about pdot_x * 5 dt long. The rule
-    is conservative (it refuses only what is clearly out of reach): the step between two stone
-    centres must lie in [(1 - tol) v 5 dt_min, min((1 + tol) v 5 dt_max, max_step_m)], tol =
-    ``speed_tolerance``. A platform foothold may be anywhere on the platform, so only the upper bound
-    applies to the steps off the start platform's usable front edge and onto the goal's usable rear
-    edge. Consecutive footholds may differ in height by at most ``max_step_height_m``.
+    Between two stepping stones both footholds are fixed and both obey the foot-placement rule
+    (6g), so the step is about pdot_x * 5 dt long. The rule is conservative (it refuses only what is
+    clearly out of reach): that distance must lie in [(1 - tol) v 5 dt_min, min((1 + tol) v 5
+    dt_max, max_step_m)], tol = ``speed_tolerance`` (the speed may deviate from the command). A
+    platform foothold is free (anywhere on the platform, not bound to the rule), so the step off
+    the start platform's usable front edge and the step onto the goal's usable rear edge only need
+    to be within the leg's reach, ``max_step_m``. Consecutive footholds may differ in height by at
+    most ``max_step_height_m``.
     """
     o = options
     v = o.speed_mps
@@ -784,10 +822,11 @@ def check_feasibility(terrain: Terrain, options: TrajOptOptions, layout: GaitLay
             f"stone {len(stones) - 1}: the goal platform ({goal.size_x:.3f} m) is shorter than a foot"
         )
     first_x = stones[1].x if len(stones) > 2 else goal_rear
-    if first_x - start_front > hi:
+    reach = o.max_step_m
+    if first_x - start_front > reach:
         raise InfeasiblePlanError(
-            f"stone 1: {first_x - start_front:.3f} m from the start platform's front edge, more than "
-            f"the longest step {hi:.3f} m at {v:g} m/s"
+            f"stone 1: {first_x - start_front:.3f} m from the start platform's usable front edge, "
+            f"more than the longest step {reach:.3f} m (max_step_m)"
         )
     for i in range(2, len(stones) - 1):
         gap = stones[i].x - stones[i - 1].x
@@ -798,11 +837,11 @@ def check_feasibility(terrain: Terrain, options: TrajOptOptions, layout: GaitLay
                 f"stone {i}: {gap:.3f} m from stone {i - 1}, {why} than any step "
                 f"({limit:.3f} m) at {v:g} m/s with dt in [{o.dt_min_s:g}, {o.dt_max_s:g}] s"
             )
-    if len(stones) > 2 and goal_rear - stones[-2].x > hi:
+    if len(stones) > 2 and goal_rear - stones[-2].x > reach:
         raise InfeasiblePlanError(
-            f"stone {len(stones) - 1}: the goal platform's usable edge is "
+            f"stone {len(stones) - 1}: the goal platform's usable rear edge is "
             f"{goal_rear - stones[-2].x:.3f} m from stone {len(stones) - 2}, more than the longest "
-            f"step {hi:.3f} m at {v:g} m/s"
+            f"step {reach:.3f} m (max_step_m)"
         )
     for i in range(1, len(stones)):
         dz = abs(stones[i].top - stones[i - 1].top)
