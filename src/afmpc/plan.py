@@ -307,7 +307,7 @@ def plot_plan(plan: Plan, path: str | Path) -> Path:
         ax.plot(P[sel, 0], P[sel, 2], "v", color=color, ms=7, label=f"{name} foothold")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
-    ax.set_title("CoM path and footholds on the stones")
+    ax.set_title("CoM path and footholds (planned on the nominal map) over the true stones")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="upper right", fontsize=8)
 

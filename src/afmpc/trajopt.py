@@ -65,13 +65,28 @@ class TrajOptOptions:
     yaw moment is bounded by |M_z| <= mu * yaw_moment_arm_m * F_z (torsional friction of a contact
     patch of that radius).
 
-    Cost (eq. 5 plus regularizers), summed over knots: ``w_speed`` (pdot_x - speed)^2 (the paper's
-    alpha) + ``w_force`` |F|^2 + ``w_moment`` |M|^2 (its beta), plus ``w_omega`` |omega|^2 (the model
-    assumes small roll and pitch; it also damps the yaw wobble the lateral feet excite),
-    ``w_lateral_speed`` pdot_y^2 and ``w_vertical_speed`` pdot_z^2 (no lateral sway or bobbing beyond
-    what balance needs: on a point-roll line foot the CoM must sway, so these stay small) and
-    ``w_period_change`` (dt_l - dt_{l-1})^2 per step (on the platforms, where footholds are free, it
-    removes a near-flat direction of the cost; it is tiny next to the speed term).
+    Cost (eq. 5 plus regularizers), summed over the knots (not weighted by dt, as eq. 5):
+    ``w_speed`` (pdot_x - speed)^2 [(m/s)^-2] is the paper's alpha; ``w_force`` |F|^2 [N^-2] and
+    ``w_moment`` |M|^2 [(N m)^-2] of the stance foot are its beta. The regularizers, each measured
+    necessary on the default courses:
+
+    * ``w_omega`` |omega|^2: the model assumes small roll and pitch; it also damps the yaw wobble
+      that forward forces at the laterally offset feet excite (the line foot's M_z is small).
+    * ``w_lateral_speed`` pdot_y^2, ``w_vertical_speed`` pdot_z^2: no sway or bobbing beyond what
+      balance needs (a line foot takes no roll moment, so the CoM must sway: they stay small).
+    * ``w_lateral_position`` (p_y - y_ref)^2: without it the first step from rest shifts the whole
+      gait about 8 cm sideways.
+    * ``w_height`` (p_z - z_ref)^2, z_ref the nominal CoM height above the stance foot's surface:
+      without it the CoM crouched 9 cm during the run-up and rose 5 cm at the end.
+    * ``w_period_change`` (dt_l - dt_{l-1})^2 per step: eq. 6g fixes about the sum of consecutive
+      periods (the step between two stones is ~ pdot_x (T_{l-1} + T_l) / 2), leaving an alternating
+      short/long mode nearly free; without it the optimum alternated 0.10 s and 0.25 s steps.
+
+    Initial condition: standing at rest (zero velocities, level) with both feet at
+    ``terrain.start_foot_x`` (nominal lateral stance) and the CoM at the nominal standing height and
+    offset above them. End condition, at the final touchdown on the goal platform: pdot_x = speed,
+    pdot_z = 0, level (roll = pitch = yaw = 0) and omega = 0; pdot_y and the height stay free (a
+    walking CoM sways laterally at every touchdown).
     """
 
     speed_mps: float = 1.5
