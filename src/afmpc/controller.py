@@ -175,7 +175,7 @@ class LocomotionController:
             res = self.wbc.solve(q, v, stance, u_mpc, target)
             tau[:] = res.tau
             u_applied = res.u
-            wbc_ms = res.solve_ms
+            wbc_ms = res.total_ms
             wbc_ok = res.ok
             if not res.ok:
                 self.wbc_failures += 1

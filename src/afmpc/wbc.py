@@ -28,6 +28,7 @@ from afmpc.model import N_LEG, RobotModel
 from afmpc.mpc import ContactLimits
 
 NV = 16
+_LOWER = np.tril_indices(NV, -1)
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 N_BASE = 6
 
@@ -44,6 +45,7 @@ class WbcConfig:
         w_du: diagonal of K on the force relaxation du (per N^2 / (N m)^2).
         damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
         limits: contact limits the relaxed input u + du must respect (eq. 13b).
+        eps_abs: ProxQP absolute tolerance; max_iter: its iteration limit (a 1 kHz loop cannot wait).
     """
 
     kp_pos: tuple[float, float, float] = (100.0, 100.0, 100.0)
@@ -55,6 +57,8 @@ class WbcConfig:
     w_du: float = 0.01
     damping: float = 1e-8
     limits: ContactLimits = field(default_factory=ContactLimits)
+    eps_abs: float = 1e-6
+    max_iter: int = 200
 
     def __post_init__(self) -> None:
         for name in ("kp_pos", "kd_pos", "kp_ori", "kd_ori"):
@@ -88,15 +92,35 @@ class WbcResult:
     dqdd: np.ndarray  # (16,)
     ok: bool
     status: str
-    solve_ms: float
+    solve_ms: float  # the QP solve [ms]
+    total_ms: float  # the whole update: dynamics terms, projections, QP [ms]
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """What only depends on which feet are in stance."""
+
+    u_idx: np.ndarray  # indices into u of the stance feet's inputs
+    joints: np.ndarray  # velocity indices of the stance legs' joints
+    H: np.ndarray
+    C_u: np.ndarray
+    lo_u: np.ndarray
+    hi_u: np.ndarray
+    tau_max: np.ndarray
+    n: int
 
 
 def _dc_pinv(J: np.ndarray, M_inv: np.ndarray, damping: float) -> np.ndarray:
     """Dynamically consistent pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 (damped)."""
     JMi = J @ M_inv
     Lambda_inv = JMi @ J.T
-    Lambda_inv[np.diag_indices_from(Lambda_inv)] += damping
+    Lambda_inv.flat[:: Lambda_inv.shape[0] + 1] += damping
     return np.linalg.solve(Lambda_inv, JMi).T
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (numpy's general one costs more than the whole product here)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class Wbc:
@@ -112,6 +136,7 @@ class Wbc:
         self._row_lo, self._row_hi = cfg.limits.bounds()
         self._qp: proxsuite.proxqp.dense.QP | None = None
         self._qp_dims: tuple[int, int, int] | None = None
+        self._layouts: dict[tuple[int, ...], _Layout] = {}
 
     def task_acceleration(
         self, R: np.ndarray, p: np.ndarray, v_lin: np.ndarray, omega: np.ndarray, target: BodyTarget
@@ -125,6 +150,35 @@ class Wbc:
         acc[:3] += target.a
         return acc
 
+    def _layout(self, stance: tuple[int, ...]) -> _Layout:
+        """Index sets and constant QP blocks of one stance pattern (cached)."""
+        layout = self._layouts.get(stance)
+        if layout is None:
+            cfg = self.config
+            n_feet = len(stance)
+            u_idx = np.array([i for n in stance for i in foot_input_index(n)], dtype=int)
+            joints = np.array([N_BASE + N_LEG * n + k for n in stance for k in range(N_LEG)], dtype=int)
+            n = NV + u_idx.size
+            w = np.concatenate(
+                [
+                    np.full(N_BASE, cfg.w_qdd_base),
+                    np.full(NV - N_BASE, cfg.w_qdd_joint),
+                    np.full(u_idx.size, cfg.w_du),
+                ]
+            )
+            layout = _Layout(
+                u_idx=u_idx,
+                joints=joints,
+                H=np.diag(2.0 * w),
+                C_u=np.kron(np.eye(n_feet), self._rows),
+                lo_u=np.tile(self._row_lo, n_feet),
+                hi_u=np.tile(self._row_hi, n_feet),
+                tau_max=self.robot.tau_max[joints - N_BASE],
+                n=n,
+            )
+            self._layouts[stance] = layout
+        return layout
+
     def solve(
         self,
         q: np.ndarray,
@@ -134,89 +188,73 @@ class Wbc:
         target: BodyTarget,
     ) -> WbcResult:
         """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target."""
+        t_start = time.perf_counter()
         robot, cfg = self.robot, self.config
         pm, pd = robot.pin_model, robot.pin_data
         pin.computeAllTerms(pm, pd, q, v)  # M, nle, joint Jacobians, frame-ready kinematics
         pin.updateFramePlacements(pm, pd)
-        M = np.triu(pd.M) + np.triu(pd.M, 1).T
-        h = np.array(pd.nle)
+        M = pd.M
+        M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle
+        h = pd.nle
         M_inv = np.linalg.inv(M)
         R = pd.oMi[1].rotation
         p = pd.oMi[1].translation
         v_lin_b, omega_b = v[0:3], v[3:6]
         v_lin, omega = R @ v_lin_b, R @ omega_b
         yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-        stance = [n for n in range(2) if contact[n]]
+        stance = tuple(n for n in range(2) if contact[n])
+        lay = self._layout(stance)
         Jc_all = robot.contact_jacobians(q, yaw, update=False)
-        Jc = np.concatenate([Jc_all[n] for n in stance]) if stance else np.zeros((0, NV))
-        u_idx = (
-            np.concatenate([foot_input_index(n) for n in stance]) if stance else np.zeros(0, int)
-        )
-        u_st = u[u_idx]
+        Jc = Jc_all[list(stance)].reshape(-1, NV)
+        u_st = u[lay.u_idx]
 
         # Body task: trunk CoM position and orientation, world frame. J_b v = [R v_lin; R omega].
         Jb = np.zeros((6, NV))
         Jb[0:3, 0:3] = R
         Jb[3:6, 3:6] = R
-        bias = np.concatenate([R @ np.cross(omega_b, v_lin_b), np.zeros(3)])  # Jdot_b v
+        bias = np.zeros(6)
+        bias[:3] = R @ _cross(omega_b, v_lin_b)  # Jdot_b v: the trunk origin's velocity-product term
         acc_des = self.task_acceleration(R, p, v_lin, omega, target)
         if stance:
-            Jc_bar = _dc_pinv(Jc, M_inv, cfg.damping)
-            N_c = np.eye(NV) - Jc_bar @ Jc
+            N_c = np.eye(NV) - _dc_pinv(Jc, M_inv, cfg.damping) @ Jc
+            JbN = Jb @ N_c
         else:
-            N_c = np.eye(NV)
-        JbN = Jb @ N_c
+            JbN = Jb
         qdd_cmd = _dc_pinv(JbN, M_inv, cfg.damping) @ (acc_des - bias)
 
         # QP over z = [dqdd (16), du (5 per stance foot)], eq. 12-13.
-        n_u = u_idx.size
-        n = NV + n_u
-        H = np.zeros((n, n))
-        H[np.diag_indices(NV)] = np.r_[
-            np.full(N_BASE, cfg.w_qdd_base), np.full(NV - N_BASE, cfg.w_qdd_joint)
-        ]
-        H[NV:, NV:] = np.eye(n_u) * cfg.w_du
-        H *= 2.0
-        g = np.zeros(n)
+        n = lay.n
         rhs = M @ qdd_cmd + h - Jc.T @ u_st  # eq. 14 with zero relaxation
         A_eq = np.hstack([M[:N_BASE], -Jc[:, :N_BASE].T])
         b_eq = -rhs[:N_BASE]
-        n_feet = len(stance)
-        C_u = np.kron(np.eye(n_feet), self._rows)
-        stance_joints = (
-            np.concatenate([N_BASE + N_LEG * s + np.arange(N_LEG) for s in stance]).astype(int)
-            if stance
-            else np.zeros(0, int)
-        )
-        C = np.zeros((C_u.shape[0] + stance_joints.size, n))
-        lo = np.empty(C.shape[0])
-        hi = np.empty(C.shape[0])
-        m_u = C_u.shape[0]
-        C[:m_u, NV:] = C_u
-        lo[:m_u] = np.tile(self._row_lo, n_feet) - C_u @ u_st
-        hi[:m_u] = np.tile(self._row_hi, n_feet) - C_u @ u_st
+        m_u = lay.C_u.shape[0]
+        C = np.zeros((m_u + lay.joints.size, n))
+        C[:m_u, NV:] = lay.C_u
+        Cu_u = lay.C_u @ u_st
         # Torque rows (eq. 13c) of the stance legs: tau = rhs_j + M_j dqdd - Jc_j^T du.
-        C[m_u:, :NV] = M[stance_joints]
-        C[m_u:, NV:] = -Jc[:, stance_joints].T
-        tau_max = robot.tau_max[stance_joints - N_BASE]
-        lo[m_u:] = -tau_max - rhs[stance_joints]
-        hi[m_u:] = tau_max - rhs[stance_joints]
+        C[m_u:, :NV] = M[lay.joints]
+        C[m_u:, NV:] = -Jc[:, lay.joints].T
+        rhs_j = rhs[lay.joints]
+        lo = np.concatenate([lay.lo_u - Cu_u, -lay.tau_max - rhs_j])
+        hi = np.concatenate([lay.hi_u - Cu_u, lay.tau_max - rhs_j])
+        g = np.zeros(n)
 
         t0 = time.perf_counter()
         dims = (n, N_BASE, C.shape[0])
         qp = self._qp
         if qp is None or self._qp_dims != dims:
             qp = proxsuite.proxqp.dense.QP(*dims)
-            qp.settings.eps_abs = 1e-6
+            qp.settings.eps_abs = cfg.eps_abs
             qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = cfg.max_iter
             qp.settings.verbose = False
-            qp.init(H, g, A_eq, b_eq, C, lo, hi)
+            qp.init(lay.H, g, A_eq, b_eq, C, lo, hi)
             self._qp, self._qp_dims = qp, dims
         else:
             qp.settings.initial_guess = _WARM_START
-            qp.update(H=H, g=g, A=A_eq, b=b_eq, C=C, l=lo, u=hi)
+            qp.update(A=A_eq, b=b_eq, C=C, l=lo, u=hi)
         qp.solve()
-        solve_ms = 1e3 * (time.perf_counter() - t0)
+        t1 = time.perf_counter()
         status = qp.results.info.status
         ok = status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         if ok:
@@ -227,7 +265,8 @@ class Wbc:
         dqdd, du = z[:NV], z[NV:]
         tau_full = rhs + M @ dqdd - Jc.T @ du
         u_out = u.copy()
-        u_out[u_idx] = u_st + du
+        u_out[lay.u_idx] = u_st + du
+        t_end = time.perf_counter()
         return WbcResult(
             tau=tau_full[N_BASE:],
             u=u_out,
@@ -235,5 +274,6 @@ class Wbc:
             dqdd=dqdd,
             ok=ok,
             status=status.name,
-            solve_ms=solve_ms,
+            solve_ms=1e3 * (t1 - t0),
+            total_ms=1e3 * (t_end - t_start),
         )

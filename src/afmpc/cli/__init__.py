@@ -8,7 +8,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# The controllers multiply small matrices; BLAS threads only add synchronization, and parallel sweeps
+# use the cores with processes. Offscreen rendering needs EGL on headless machines. Both must be set
+# before numpy / mujoco load.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 from afmpc import __version__
 from afmpc.errors import AfmpcError
