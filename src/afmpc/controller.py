@@ -50,6 +50,8 @@ class ControllerConfig:
         mpc, wbc, swing: the parts' settings.
         swing_bias_compensation: add the swing leg's gravity/Coriolis torques (from eq. 14) to the
             Cartesian PD torques of eq. 15; the light legs still carry 47 % of the mass.
+        swing_feedforward: add the operational-space inertia times the swing trajectory's
+            acceleration to eq. 16's force, so short swings (0.1 s) do not lag behind.
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
     """
@@ -59,6 +61,7 @@ class ControllerConfig:
     wbc: WbcConfig = field(default_factory=WbcConfig)
     swing: SwingConfig = field(default_factory=SwingConfig)
     swing_bias_compensation: bool = True
+    swing_feedforward: bool = True
     touchdown_phase: float = 0.4
 
     def __post_init__(self) -> None:
@@ -143,6 +146,11 @@ class LocomotionController:
             self.mpc_failures += 1
         self._solution = sol
 
+    def _foot_inertia(self, q: np.ndarray, J_lin: np.ndarray) -> np.ndarray:
+        """Operational-space inertia (3, 3) of a foot, (J M^-1 J^T)^-1, for acceleration feed-forward."""
+        M_inv = np.linalg.inv(self.robot.mass_matrix(q))
+        return np.linalg.inv(J_lin @ M_inv @ J_lin.T)
+
     # ------------------------------------------------------------------ tick
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:
         robot, cfg = self.robot, self.config
@@ -162,7 +170,9 @@ class LocomotionController:
         # A scheduled stance foot acts as stance once it touches (or late in its stance anyway).
         stance = scheduled & (state.contact | (phase.phase >= cfg.touchdown_phase))
         if not stance.any():
-            stance = scheduled
+            # Late touchdown: the feet still on the ground keep supporting the robot (the WBC gives
+            # them force through its relaxation) rather than pushing with a leg in the air.
+            stance = state.contact.copy() if state.contact.any() else scheduled
         for foot in range(2):
             if not stance[foot]:
                 u_mpc[foot_input_index(foot)] = 0.0
@@ -202,16 +212,22 @@ class LocomotionController:
             if key not in self._liftoff:
                 self._liftoff[key] = p_feet[foot].copy()
             p0 = self._liftoff[key]
-            p1 = self.reference.foothold(phase.step_index, foot, state, robot)
+            # A scheduled stance foot still in the air is late: it aims where its swing should have
+            # ended, the foothold of the previous step.
+            landing_step = phase.step_index - 1 if scheduled[foot] else phase.step_index
+            p1 = self.reference.foothold(landing_step, foot, state, robot)
             T = phase.step.duration_s
-            p_des, v_des, _ = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
+            p_des, v_des, a_des = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
             if scheduled[foot]:  # late touchdown: keep descending to find the stone
                 p_des = p1.copy()
                 p_des[2] -= cfg.swing.descend_mps * phase.phase * T
                 v_des = np.array([0.0, 0.0, -cfg.swing.descend_mps])
+                a_des = np.zeros(3)
             swing_target[foot] = p_des
             v_foot = J[foot, :3] @ v
             F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], v_foot)
+            if cfg.swing_feedforward:
+                F += self._foot_inertia(q, J[foot, :3]) @ a_des
             # Keep the foot level: PD on its pitch and yaw about the yaw frame's axes.
             R_foot = robot.pin_data.oMf[robot.foot_frame_ids[foot]].rotation
             Rz = rot_z(state.x[2])

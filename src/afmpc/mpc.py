@@ -22,6 +22,7 @@ from afmpc.errors import ConfigError, SolverError
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
 DEFAULT_Q = (850.0, 600.0, 250.0, 300.0, 300.0, 350.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 _INF = 1e20
+_EPS_INFEASIBLE = 1e-9
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 
 
@@ -263,6 +264,10 @@ class Mpc:
             qp = proxsuite.proxqp.dense.QP(n, 0, m)
             qp.settings.eps_abs = self.config.eps_abs
             qp.settings.eps_rel = 0.0
+            # The default infeasibility thresholds (1e-4) report these well-posed but badly
+            # conditioned QPs (R = 1e-6) as primal infeasible after a few iterations.
+            qp.settings.eps_primal_inf = _EPS_INFEASIBLE
+            qp.settings.eps_dual_inf = _EPS_INFEASIBLE
             qp.settings.max_iter = self.config.max_iter
             qp.settings.verbose = False
             qp.init(prob.H, prob.g, None, None, prob.C, prob.l, prob.u)

@@ -8,6 +8,8 @@ the final velocity and the footholds continue with the final stride.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from afmpc.controller import LocomotionController
@@ -18,12 +20,38 @@ from afmpc.sim import RobotState
 from afmpc.wbc import BodyTarget
 
 
+@dataclass(frozen=True)
+class TrackingConfig:
+    """How the swing legs follow the planned footholds.
+
+    The planned foothold is corrected by the velocity error, as the policy of eq. 6g corrects its own
+    (robot.md's 0.03 s gain): freely sideways (the stones are wide) and on the platforms, but on a
+    stepping stone only within ``stone_slack_m`` of the planned point along x, so the foot stays on
+    a stone the robot only knows by its centre.
+
+    Attributes:
+        feedback_gain_s: gain of the foothold correction k (v - v_plan) [s].
+        stone_slack_m: largest correction along x on a stepping stone [m].
+        platform_slack_m: largest correction along x on a platform [m].
+    """
+
+    feedback_gain_s: float = 0.03
+    stone_slack_m: float = 0.015
+    platform_slack_m: float = 0.10
+
+
 class PlanReference:
     """A :class:`afmpc.controller.Reference` that reads an optimized :class:`Plan`."""
 
-    def __init__(self, plan: Plan) -> None:
+    def __init__(self, plan: Plan, config: TrackingConfig | None = None) -> None:
         self.plan = plan
+        self.config = config if config is not None else TrackingConfig()
         steps = plan.step_schedule()
+        n_stones = len(plan.terrain().stones)
+        # Whether step l's swing lands on a stepping stone (not a platform): footholds P_{l+1}.
+        stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
+        self._on_stone = (stones > 0) & (stones < n_stones - 1)
+        self._t_td = np.array([s.t_start + s.duration for s in steps])
         self._targets = np.array([s.swing_target for s in steps])  # (S, 3) landing of step l's swing
         self._swing_foot = np.array([1 - s.stance for s in steps])
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)
@@ -47,7 +75,14 @@ class PlanReference:
 
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
         if step_index < len(self._targets):
-            return self._targets[step_index].copy()
+            target = self._targets[step_index].copy()
+            cfg = self.config
+            v_plan = self._x(float(self._t_td[step_index]))[9:11]
+            dv = state.x[9:11] - v_plan
+            slack = cfg.stone_slack_m if self._on_stone[step_index] else cfg.platform_slack_m
+            target[0] += np.clip(cfg.feedback_gain_s * dv[0], -slack, slack)
+            target[1] += cfg.feedback_gain_s * dv[1]
+            return target
         # After the plan: each foot keeps stepping by two strides from its last planned landing.
         last = int(np.flatnonzero(self._swing_foot == foot)[-1])
         return self._targets[last] + self._stride * 2 * ((step_index - last) // 2)

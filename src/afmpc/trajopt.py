@@ -78,6 +78,9 @@ class TrajOptOptions:
       gait about 8 cm sideways.
     * ``w_height`` (p_z - z_ref)^2, z_ref the nominal CoM height above the stance foot's surface:
       without it the CoM crouched 9 cm during the run-up and rose 5 cm at the end.
+    * ``w_attitude`` |Theta|^2 and a speed reference that ramps up over ``speed_ramp_steps``: with a
+      constant reference the optimum leaps from standstill to full speed in half a second, pitching
+      and yawing the body by 0.3 rad (the bound), which the robot cannot follow.
     * ``w_period_change`` (dt_l - dt_{l-1})^2 per step: eq. 6g fixes about the sum of consecutive
       periods (the step between two stones is ~ pdot_x (T_{l-1} + T_l) / 2), leaving an alternating
       short/long mode nearly free; without it the optimum alternated 0.10 s and 0.25 s steps.
@@ -139,6 +142,9 @@ class TrajOptOptions:
     w_lateral_position: float = 1.0
     w_height: float = 10.0
     w_period_change: float = 1e3
+    w_attitude: float = 20.0
+    speed_ramp_steps: int = 4
+    """Steps over which the speed reference of the cost ramps from 0 to ``speed_mps`` (by knot)."""
     ipopt_tol: float = 1e-6
     """IPOPT's ``tol`` (scaled NLP error)."""
     constr_viol_tol: float = 1e-6
@@ -171,7 +177,7 @@ class TrajOptOptions:
             "yaw_moment_arm_m", "joint_margin_rad", "swing_height_m", "foot_margin_m", "speed_tolerance",
             "max_step_height_m", "w_speed", "w_force", "w_moment", "w_omega", "w_lateral_speed",
             "w_vertical_speed", "w_lateral_position", "w_height",
-            "w_period_change",
+            "w_period_change", "w_attitude",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0.0:
@@ -184,7 +190,7 @@ class TrajOptOptions:
             raise bad("max_angle_rad", "<= 1.0 (the model assumes small angles)")
         if self.speed_tolerance >= 1.0:
             raise bad("speed_tolerance", "< 1")
-        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter"):
+        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter", "speed_ramp_steps"):
             value = getattr(self, name)
             if value is None and name == "runup_steps":
                 continue
@@ -438,7 +444,7 @@ class TrajOptProblem:
         """Per knot: kinematics (eq. 6e) residuals (10), the state's cost terms, both hips (6)."""
         o = self.options
         x, pf, q = ca.SX.sym("x", NX), ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10)
-        y_ref, z_ref = ca.SX.sym("y_ref"), ca.SX.sym("z_ref")
+        y_ref, z_ref, v_ref = ca.SX.sym("y_ref"), ca.SX.sym("z_ref"), ca.SX.sym("v_ref")
         g, hips = [], []
         for n in range(2):
             p_sole, axis, p_hip, _, _ = self.legs[n].function(
@@ -449,7 +455,8 @@ class TrajOptProblem:
             hips.append(p_hip)
         v = x[V_C]
         cost = (
-            o.w_speed * (v[0] - o.speed_mps) ** 2
+            o.w_speed * (v[0] - v_ref) ** 2
+            + o.w_attitude * ca.sumsqr(x[THETA])
             + o.w_lateral_speed * v[1] ** 2
             + o.w_vertical_speed * v[2] ** 2
             + o.w_omega * ca.sumsqr(x[OMEGA])
@@ -457,7 +464,7 @@ class TrajOptProblem:
             + o.w_height * (x[P_C][2] - z_ref) ** 2
         )
         return ca.Function(
-            "knot", [x, pf, q, y_ref, z_ref], [ca.vertcat(*g), cost, ca.vertcat(*hips)]
+            "knot", [x, pf, q, y_ref, z_ref, v_ref], [ca.vertcat(*g), cost, ca.vertcat(*hips)]
         )
 
     def _interval_function(self, s: int) -> tuple[ca.Function, np.ndarray, np.ndarray]:
@@ -505,7 +512,7 @@ class TrajOptProblem:
         DT = w[idx.dt : idx.size]
         # parameters: the course's lateral line (the start platform's centre) and, per knot, the
         # nominal CoM height over the stance foot's surface (see ``references``)
-        ref = ca.SX.sym("ref", 1 + N + 1)
+        ref = ca.SX.sym("ref", 1 + 2 * (N + 1))
 
         g: list = []
         lbg: list[np.ndarray] = []
@@ -518,7 +525,9 @@ class TrajOptProblem:
             ubg.append(np.broadcast_to(np.asarray(hi, float), (m,)).copy())
 
         knot = self._knot_function().map(N + 1)
-        g_knot, c_knot, hips = knot(X, PF, Q, ca.repmat(ref[0], 1, N + 1), ref[1:].T)
+        g_knot, c_knot, hips = knot(
+            X, PF, Q, ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T
+        )
         add(ca.vec(g_knot), 0.0, 0.0)
         cost = ca.sum2(c_knot)
 
@@ -600,13 +609,15 @@ class TrajOptProblem:
         return lo, hi
 
     def references(self, terrain: Terrain) -> np.ndarray:
-        """Cost parameters: [y_ref, z_ref (N+1)]: the course's lateral line and the nominal CoM
-        height above the surface of each knot's stance foothold."""
+        """Cost parameters: [y_ref, z_ref (N+1), v_ref (N+1)]: the course's lateral line, the nominal
+        CoM height above the surface of each knot's stance foothold, and the ramped speed."""
         lay, K = self.layout, KNOTS_PER_STEP
         h = -self.foot_offset[:, 2].mean()
         n_all = len(terrain.stones)
         z = [terrain.stones[lay.foothold_stone(k // K, n_all)].top + h for k in range(lay.n_intervals + 1)]
-        return np.concatenate([[terrain.start.y], z])
+        ramp_knots = max(K * self.options.speed_ramp_steps, 1)
+        v = self.options.speed_mps * np.minimum(np.arange(lay.n_intervals + 1) / ramp_knots, 1.0)
+        return np.concatenate([[terrain.start.y], z, v])
 
     def initial_state(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
         """Standing at rest: x0 (12,) and the two feet (2, 3) at ``terrain.start_foot_x``."""

@@ -29,6 +29,7 @@ from afmpc.mpc import ContactLimits
 
 NV = 16
 _LOWER = np.tril_indices(NV, -1)
+_EPS_INFEASIBLE = 1e-9
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 N_BASE = 6
 
@@ -246,6 +247,10 @@ class Wbc:
             qp = proxsuite.proxqp.dense.QP(*dims)
             qp.settings.eps_abs = cfg.eps_abs
             qp.settings.eps_rel = 0.0
+            # The default infeasibility thresholds (1e-4) report these well-posed but badly
+            # conditioned QPs (R = 1e-6) as primal infeasible after a few iterations.
+            qp.settings.eps_primal_inf = _EPS_INFEASIBLE
+            qp.settings.eps_dual_inf = _EPS_INFEASIBLE
             qp.settings.max_iter = cfg.max_iter
             qp.settings.verbose = False
             qp.init(lay.H, g, A_eq, b_eq, C, lo, hi)
