@@ -48,10 +48,13 @@ class ControllerConfig:
     Attributes:
         controller: "mpc+wbc" (the paper's) or "mpc" (MPC forces mapped by tau = -J^T u).
         mpc, wbc, swing: the parts' settings.
-        swing_bias_compensation: add the swing leg's gravity/Coriolis torques (from eq. 14) to the
-            Cartesian PD torques of eq. 15; the light legs still carry 47 % of the mass.
-        swing_feedforward: add the operational-space inertia times the swing trajectory's
-            acceleration to eq. 16's force, so short swings (0.1 s) do not lag behind.
+        swing_bias_compensation: add the swing leg's inverse-dynamics torques (the swing rows of
+            eq. 14: gravity, Coriolis and, with ``swing_feedforward``, the planned acceleration) to the
+            Cartesian PD torques of eq. 15; the legs carry 47 % of the mass.
+        swing_feedforward: give the WBC the swing feet's planned accelerations as a task between
+            the contacts and the body, so that the stance leg's torques anticipate the swinging
+            leg's reaction on the trunk. Off by default: on flat ground at 1.5 m/s it made the
+            trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell.
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
     """
@@ -61,7 +64,7 @@ class ControllerConfig:
     wbc: WbcConfig = field(default_factory=WbcConfig)
     swing: SwingConfig = field(default_factory=SwingConfig)
     swing_bias_compensation: bool = True
-    swing_feedforward: bool = True
+    swing_feedforward: bool = False
     touchdown_phase: float = 0.4
 
     def __post_init__(self) -> None:
@@ -146,12 +149,33 @@ class LocomotionController:
             self.mpc_failures += 1
         self._solution = sol
 
-    def _foot_inertia(self, q: np.ndarray, J_lin: np.ndarray) -> np.ndarray:
-        """Operational-space inertia (3, 3) of a foot, (J M^-1 J^T)^-1, for acceleration feed-forward."""
-        M_inv = np.linalg.inv(self.robot.mass_matrix(q))
-        return np.linalg.inv(J_lin @ M_inv @ J_lin.T)
-
     # ------------------------------------------------------------------ tick
+    def _swing_references(
+        self, state: RobotState, phase, scheduled: np.ndarray, stance: np.ndarray, p_feet: np.ndarray
+    ) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Desired position, velocity and acceleration (3,) of each swinging foot now."""
+        cfg = self.config
+        out = {}
+        for foot in range(2):
+            key = (phase.step_index, foot)
+            if stance[foot]:
+                self._liftoff.pop(key, None)
+                continue
+            p0 = self._liftoff.setdefault(key, p_feet[foot].copy())
+            # A scheduled stance foot still in the air is late: it aims where its swing should have
+            # ended, the foothold of the previous step, and keeps descending to find the stone.
+            late = bool(scheduled[foot])
+            landing_step = phase.step_index - 1 if late else phase.step_index
+            p1 = self.reference.foothold(landing_step, foot, state, self.robot)
+            T = phase.step.duration_s
+            if late:
+                p_des = p1.copy()
+                p_des[2] -= cfg.swing.descend_mps * phase.phase * T
+                out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
+            else:
+                out[foot] = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
+        return out
+
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:
         robot, cfg = self.robot, self.config
         q, v = state.q_pin, state.v_pin
@@ -176,70 +200,47 @@ class LocomotionController:
         for foot in range(2):
             if not stance[foot]:
                 u_mpc[foot_input_index(foot)] = 0.0
-
+        swing = self._swing_references(state, phase, scheduled, stance, p_feet)
         target = self.reference.body(state.t, state)
+
         tau = np.zeros(10)
         wbc_ms = 0.0
         wbc_ok = True
+        J = robot.foot_jacobians(q)
         if cfg.controller == "mpc+wbc":
-            res = self.wbc.solve(q, v, stance, u_mpc, target)
-            tau[:] = res.tau
+            # The swing feet's planned accelerations (foot kept level: no angular acceleration).
+            swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
+            res = self.wbc.solve(q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None)
+            tau[:] = res.tau  # eq. 14: the stance legs; the swing rows are the swing legs' inverse dynamics
             u_applied = res.u
             wbc_ms = res.total_ms
             wbc_ok = res.ok
             if not res.ok:
                 self.wbc_failures += 1
-            bias = None
+            swing_ff = res.tau
         else:
-            yaw = state.x[2]
-            Jc = robot.contact_jacobians(q, yaw)
-            for foot in range(2):
-                if stance[foot]:
-                    cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
-                    tau[cols.start - 6 : cols.stop - 6] = -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
+            Jc = robot.contact_jacobians(q, state.x[2], update=False)
+            for foot in np.flatnonzero(stance):
+                cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
+                tau[cols.start - 6 : cols.stop - 6] = -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
             u_applied = u_mpc
-            bias = robot.nonlinear_effects(q, v)[6:] if cfg.swing_bias_compensation else None
+            swing_ff = robot.nonlinear_effects(q, v)[6:]
 
         swing_target = p_feet.copy()
-        J = robot.foot_jacobians(q, update=cfg.controller != "mpc+wbc")
-        for foot in range(2):
-            if stance[foot]:
-                self._liftoff.pop((phase.step_index, foot), None)
-                continue
+        for foot, (p_des, v_des, _) in swing.items():
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
-            key = (phase.step_index, foot)
-            if key not in self._liftoff:
-                self._liftoff[key] = p_feet[foot].copy()
-            p0 = self._liftoff[key]
-            # A scheduled stance foot still in the air is late: it aims where its swing should have
-            # ended, the foothold of the previous step.
-            landing_step = phase.step_index - 1 if scheduled[foot] else phase.step_index
-            p1 = self.reference.foothold(landing_step, foot, state, robot)
-            T = phase.step.duration_s
-            p_des, v_des, a_des = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
-            if scheduled[foot]:  # late touchdown: keep descending to find the stone
-                p_des = p1.copy()
-                p_des[2] -= cfg.swing.descend_mps * phase.phase * T
-                v_des = np.array([0.0, 0.0, -cfg.swing.descend_mps])
-                a_des = np.zeros(3)
             swing_target[foot] = p_des
-            v_foot = J[foot, :3] @ v
-            F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], v_foot)
-            if cfg.swing_feedforward:
-                F += self._foot_inertia(q, J[foot, :3]) @ a_des
-            # Keep the foot level: PD on its pitch and yaw about the yaw frame's axes.
+            F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], J[foot, :3] @ v)
+            # Keep the foot level and heading along the reference yaw (the course direction, not the
+            # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
             R_foot = robot.pin_data.oMf[robot.foot_frame_ids[foot]].rotation
-            Rz = rot_z(state.x[2])
-            e = pin.log3(Rz @ R_foot.T)
-            w = J[foot, 3:] @ v
-            moment = cfg.swing.kp_foot * e - cfg.swing.kd_foot * w
+            e = pin.log3(rot_z(target.rpy[2]) @ R_foot.T)
+            moment = cfg.swing.kp_foot * e - cfg.swing.kd_foot * (J[foot, 3:] @ v)
             moment[0] = 0.0  # a 5-DoF leg cannot set the foot's roll
-            tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment
-            if cfg.controller == "mpc+wbc":
-                tau_sw += res.tau[joints] if cfg.swing_bias_compensation else 0.0
-            elif bias is not None:
-                tau_sw += bias[joints]
+            tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15
+            if cfg.swing_bias_compensation:
+                tau_sw += swing_ff[joints]
             tau[joints] = tau_sw
         tau = np.clip(tau, -robot.tau_max, robot.tau_max)
         info = ControlInfo(

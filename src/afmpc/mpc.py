@@ -35,7 +35,9 @@ class ContactLimits:
         f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min).
         toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m]; the ground's pitching
             moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
-        yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z (torsional friction, narrow foot).
+        yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z: the yaw moment friction can give,
+            here that of the line foot's two ends (toe and heel, 0.12 m apart) sliding sideways in
+            opposite directions, so half the foot length.
         cop_margin: fraction of the toe and heel lengths the centre of pressure may use; 1 allows
             it at the very edge, where any disturbance tips the foot.
     """
@@ -45,7 +47,7 @@ class ContactLimits:
     f_max_n: float = 500.0
     toe_m: float = 0.08
     heel_m: float = 0.04
-    yaw_moment_arm_m: float = 0.04
+    yaw_moment_arm_m: float = 0.06
     cop_margin: float = 0.7
 
     def __post_init__(self) -> None:

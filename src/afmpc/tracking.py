@@ -13,11 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from afmpc.controller import LocomotionController
+from afmpc.episode import FOOT_HEEL_M, FOOT_TOE_M
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.plan import Plan
 from afmpc.sim import RobotState
 from afmpc.wbc import BodyTarget
+
+
+#: A platform foothold keeps the whole line foot this far inside the platform's edges [m].
+FOOT_MARGIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -31,13 +36,20 @@ class TrackingConfig:
 
     Attributes:
         feedback_gain_s: gain of the foothold correction k (v - v_plan) [s].
+        position_gain: share of the CoM's predicted position error at touchdown added to the
+            foothold (1: the foot keeps its planned offset from the actual body).
         stone_slack_m: largest correction along x on a stepping stone [m].
-        platform_slack_m: largest correction along x on a platform [m].
+        platform_slack_m: largest correction along x on a platform [m] (the foot stays on it).
+        lateral_slack_m: largest sideways correction [m].
+        min_width_m: a foot lands at least this far to its side of the body's centre line [m].
     """
 
     feedback_gain_s: float = 0.03
+    position_gain: float = 1.0
     stone_slack_m: float = 0.015
     platform_slack_m: float = 0.10
+    lateral_slack_m: float = 0.05
+    min_width_m: float = 0.04
 
 
 class PlanReference:
@@ -52,6 +64,12 @@ class PlanReference:
         stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
         self._on_stone = (stones > 0) & (stones < n_stones - 1)
         self._t_td = np.array([s.t_start + s.duration for s in steps])
+        terrain = plan.terrain()
+        margin = FOOT_MARGIN_M
+        self._platform_x = []
+        for l in range(len(steps)):
+            stone = terrain.stones[int(stones[l])]
+            self._platform_x.append((stone.x_min + FOOT_HEEL_M + margin, stone.x_max - FOOT_TOE_M - margin))
         self._targets = np.array([s.swing_target for s in steps])  # (S, 3) landing of step l's swing
         self._swing_foot = np.array([1 - s.stance for s in steps])
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)
@@ -77,11 +95,26 @@ class PlanReference:
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            v_plan = self._x(float(self._t_td[step_index]))[9:11]
-            dv = state.x[9:11] - v_plan
-            slack = cfg.stone_slack_m if self._on_stone[step_index] else cfg.platform_slack_m
-            target[0] += np.clip(cfg.feedback_gain_s * dv[0], -slack, slack)
-            target[1] += cfg.feedback_gain_s * dv[1]
+            t_td = float(self._t_td[step_index])
+            x_plan = self._x(t_td)
+            # Where the CoM will be at touchdown, against the plan: a body ahead of (or faster than)
+            # the plan needs its foot further ahead to brake, as the policy of eq. 6g would place it.
+            remaining = max(t_td - state.t, 0.0)
+            p_td = state.x[3:5] + state.x[9:11] * remaining
+            correction = (p_td - x_plan[3:5]) * cfg.position_gain + cfg.feedback_gain_s * (
+                state.x[9:11] - x_plan[9:11]
+            )
+            if self._on_stone[step_index]:
+                target[0] += np.clip(correction[0], -cfg.stone_slack_m, cfg.stone_slack_m)
+            else:  # a platform: the whole line foot stays on it
+                lo, hi = self._platform_x[step_index]
+                target[0] = np.clip(target[0] + np.clip(correction[0], -cfg.platform_slack_m,
+                                                        cfg.platform_slack_m), lo, hi)
+            # Sideways the stones are wide, but the feet must not cross under the body.
+            dy = np.clip(correction[1], -cfg.lateral_slack_m, cfg.lateral_slack_m)
+            side = 1.0 if foot == 0 else -1.0
+            y_body = state.x[4] + state.x[10] * remaining
+            target[1] = y_body + side * max(side * (target[1] + dy - y_body), cfg.min_width_m)
             return target
         # After the plan: each foot keeps stepping by two strides from its last planned landing.
         last = int(np.flatnonzero(self._swing_foot == foot)[-1])

@@ -559,16 +559,18 @@ class TrajOptProblem:
                 lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
                 add(PF[3 * sw : 3 * sw + 3, K * l + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
 
-        # eq. 6g at every touchdown on a stepping stone (footholds P_l, l >= 1, land at knot K l)
+        # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l): in x and y on a
+        # stepping stone; sideways only on a platform, where x is free. Without the lateral policy on
+        # the platforms the optimum walks the run-up with crossed feet on the centre line.
         for l in range(1, S + 1):
-            if lay.foothold_kind(l) != "stone":
-                continue
             k = K * l
             n = lay.stance_leg(l)
             t_stance = K * DT[min(l, S - 1)]
             p_hip = hips[3 * n : 3 * n + 2, k]
             v = X[9:11, k]
-            add(PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v, 0.0, 0.0)
+            axes = slice(0, 2) if lay.foothold_kind(l) == "stone" else slice(1, 2)
+            residual = PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v
+            add(residual[axes], 0.0, 0.0)
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)

@@ -4,9 +4,9 @@ Each tick:
 
 1. the CoM position + orientation task gets a desired acceleration from the PD law of eq. 11;
 2. ``qdd_cmd`` follows from the task-space projection of the MIT WBC (paper ref. [16]): the body
-   task is projected into the null space of the stance-foot contact constraints with dynamically
-   consistent pseudo-inverses (the contact Jacobian's time derivative is neglected, as in the
-   paper);
+   task is projected into the null space of the stance-foot contact constraints (and of the swing
+   feet's planned accelerations, when given) with dynamically consistent pseudo-inverses (the
+   contact Jacobian's time derivative is neglected, as in the paper);
 3. the QP of eq. 12-13 finds the smallest relaxations (dqdd (16), du (5 per stance foot)) that make
    the floating-base rows of the equation of motion hold with the MPC input u, inside the contact
    limits and the stance legs' torque limits;
@@ -187,8 +187,13 @@ class Wbc:
         contact: np.ndarray,
         u: np.ndarray,
         target: BodyTarget,
+        swing_acc: dict[int, np.ndarray] | None = None,
     ) -> WbcResult:
-        """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target."""
+        """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target.
+
+        ``swing_acc`` maps a swinging foot to its desired 5-D acceleration (linear (3), world; angular
+        about the yaw frame's y and z), the rows of :meth:`RobotModel.contact_jacobians`.
+        """
         t_start = time.perf_counter()
         robot, cfg = self.robot, self.config
         pm, pd = robot.pin_model, robot.pin_data
@@ -216,12 +221,22 @@ class Wbc:
         bias = np.zeros(6)
         bias[:3] = R @ _cross(omega_b, v_lin_b)  # Jdot_b v: the trunk origin's velocity-product term
         acc_des = self.task_acceleration(R, p, v_lin, omega, target)
+        # Task-space projection (MIT WBC): contact constraints first (qdd_0 = 0, Jdot_c neglected),
+        # then the swing feet's planned accelerations, then the body task in what is left. The
+        # swing task lets eq. 14 anticipate the reaction of the swinging legs on the trunk.
+        N = np.eye(NV)
         if stance:
-            N_c = np.eye(NV) - _dc_pinv(Jc, M_inv, cfg.damping) @ Jc
-            JbN = Jb @ N_c
-        else:
-            JbN = Jb
-        qdd_cmd = _dc_pinv(JbN, M_inv, cfg.damping) @ (acc_des - bias)
+            N -= _dc_pinv(Jc, M_inv, cfg.damping) @ Jc
+        qdd_cmd = np.zeros(NV)
+        if swing_acc:
+            feet = sorted(swing_acc)
+            Js = Jc_all[feet].reshape(-1, NV)
+            JsN = Js @ N
+            Js_bar = _dc_pinv(JsN, M_inv, cfg.damping)
+            qdd_cmd = Js_bar @ np.concatenate([swing_acc[f] for f in feet])
+            N = N - Js_bar @ JsN
+        JbN = Jb @ N
+        qdd_cmd = qdd_cmd + _dc_pinv(JbN, M_inv, cfg.damping) @ (acc_des - bias - Jb @ qdd_cmd)
 
         # QP over z = [dqdd (16), du (5 per stance foot)], eq. 12-13.
         n = lay.n
