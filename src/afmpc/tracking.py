@@ -20,7 +20,6 @@ from afmpc.plan import Plan
 from afmpc.sim import RobotState
 from afmpc.wbc import BodyTarget
 
-
 #: A platform foothold keeps the whole line foot this far inside the platform's edges [m].
 FOOT_MARGIN_M = 0.01
 
@@ -108,8 +107,9 @@ class PlanReference:
                 target[0] += np.clip(correction[0], -cfg.stone_slack_m, cfg.stone_slack_m)
             else:  # a platform: the whole line foot stays on it
                 lo, hi = self._platform_x[step_index]
-                target[0] = np.clip(target[0] + np.clip(correction[0], -cfg.platform_slack_m,
-                                                        cfg.platform_slack_m), lo, hi)
+                target[0] = np.clip(
+                    target[0] + np.clip(correction[0], -cfg.platform_slack_m, cfg.platform_slack_m), lo, hi
+                )
             # Sideways the stones are wide, but the feet must not cross under the body.
             dy = np.clip(correction[1], -cfg.lateral_slack_m, cfg.lateral_slack_m)
             side = 1.0 if foot == 0 else -1.0
