@@ -173,7 +173,9 @@ class LocomotionController:
                 p_des[2] -= cfg.swing.descend_mps * phase.phase * T
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
-                out[foot] = swing_trajectory(p0, p1, T, phase.phase, cfg.swing.apex_m)
+                out[foot] = swing_trajectory(
+                    p0, p1, T, phase.phase, cfg.swing.apex_m, cfg.swing.vertical_fraction
+                )
         return out
 
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:
@@ -236,8 +238,7 @@ class LocomotionController:
             # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
             R_foot = robot.pin_data.oMf[robot.foot_frame_ids[foot]].rotation
             e = pin.log3(rot_z(target.rpy[2]) @ R_foot.T)
-            moment = cfg.swing.kp_foot * e - cfg.swing.kd_foot * (J[foot, 3:] @ v)
-            moment[0] = 0.0  # a 5-DoF leg cannot set the foot's roll
+            moment = np.asarray(cfg.swing.kp_foot) * e - np.asarray(cfg.swing.kd_foot) * (J[foot, 3:] @ v)
             tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15
             if cfg.swing_bias_compensation:
                 tau_sw += swing_ff[joints]

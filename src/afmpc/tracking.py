@@ -28,10 +28,13 @@ FOOT_MARGIN_M = 0.01
 class TrackingConfig:
     """How the swing legs follow the planned footholds.
 
-    The planned foothold is corrected by the velocity error, as the policy of eq. 6g corrects its own
-    (robot.md's 0.03 s gain): freely sideways (the stones are wide) and on the platforms, but on a
-    stepping stone only within ``stone_slack_m`` of the planned point along x, so the foot stays on
-    a stone the robot only knows by its centre.
+    The planned foothold moves with the body's predicted position error at touchdown and with its
+    velocity error, like a capture point: freely sideways (the stones are wide) and on the
+    platforms, but on a stepping stone only within ``stone_slack_m`` of the planned point along x, so
+    the foot stays on a stone the robot only knows by its centre. A line foot cannot push a roll
+    moment, so sideways balance is foot placement alone: the velocity gain is the time constant
+    sqrt(h/g) = 0.24 s of a 0.55 m pendulum. With the policy's 0.03 s (robot.md) the body drifted
+    sideways and the robot fell on the first stones of the default test course.
 
     Attributes:
         feedback_gain_s: gain of the foothold correction k (v - v_plan) [s].
@@ -43,7 +46,7 @@ class TrackingConfig:
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
     """
 
-    feedback_gain_s: float = 0.03
+    feedback_gain_s: float = 0.24
     position_gain: float = 1.0
     stone_slack_m: float = 0.015
     platform_slack_m: float = 0.10
