@@ -1,0 +1,135 @@
+"""``afmpc compare``: the three walking modes on the same random courses (the paper's Fig. 6 study)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from afmpc.cli._common import bounded_float, bounded_int
+from afmpc.cli._runs import add_controller_options, out_dir, write_json
+from afmpc.sweep import MODES
+
+#: Row labels of the snapshot strip: the paper's cases 1-3, short enough for the row height.
+MODE_LABELS = {
+    "fixed": "fixed frequency",
+    "manual": "adaptive, manual",
+    "optimized": "adaptive + optimized",
+}
+
+
+def _modes(text: str) -> tuple[str, ...]:
+    modes = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
+    bad = [m for m in modes if m not in MODES]
+    if not modes or bad:
+        raise argparse.ArgumentTypeError(
+            f"--modes takes a comma-separated list of {', '.join(MODES)}, got {text!r}"
+        )
+    return modes
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "compare",
+        help="walk fixed, manual and optimized gait periods over the same random courses",
+        description=(
+            "Runs each walking mode on the same random stepping-stone courses, in parallel worker "
+            "processes: course i is 'afmpc terrain --seed S+i' with a stone count drawn from "
+            "[--stones-min, --stones-max] by a generator seeded with S. Writes OUTDIR/results.jsonl "
+            "(one JSON record per course and mode, appended as each run finishes; running the "
+            "command again on the same folder skips the runs already there, so an interrupted "
+            "comparison resumes: use a new folder after changing the controllers), comparison.md "
+            "(the table it prints at the end), comparison.json (the same numbers) and comparison.png "
+            "(success rate, stones reached, foothold errors). A robot that falls is a result, not "
+            "an error: the exit status is 0 unless the input is bad (2)."
+        ),
+    )
+    p.add_argument("--courses", type=bounded_int(1, 10000, "--courses"), default=10, metavar="N",
+                   help="number of random courses (default: 10)")
+    p.add_argument("--seed", type=bounded_int(0, 2**31 - 1, "--seed"), default=0, metavar="S",
+                   help="seed of the first course and of the stone counts (default: 0)")
+    p.add_argument("--stones-min", type=bounded_int(1, 30, "--stones-min"), default=6, metavar="N",
+                   help="fewest stepping stones of a course (default: 6)")
+    p.add_argument("--stones-max", type=bounded_int(1, 30, "--stones-max"), default=10, metavar="N",
+                   help="most stepping stones of a course (default: 10)")
+    p.add_argument("--speed", type=bounded_float(0.1, 2.5, "--speed"), default=1.5, metavar="M/S",
+                   help="commanded forward speed in m/s (default: 1.5)")
+    p.add_argument("--modes", type=_modes, default=MODES, metavar="LIST",
+                   help="comma-separated modes to run: 'fixed' (the same 0.3 s gait cycle every step), "
+                        "'manual' (period = gap / speed, step by step), 'optimized' (trajectory "
+                        "optimization, then tracking) (default: fixed,manual,optimized)")
+    p.add_argument("--duration", type=bounded_float(0.1, 600.0, "--duration"), default=None, metavar="S",
+                   help="simulated time limit of each run in s (default: until the robot crosses the "
+                        "course or falls, at most 30)")
+    p.add_argument("--fixed-dt", type=bounded_float(0.02, 0.05, "--fixed-dt"), default=0.03, metavar="S",
+                   help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: 0.03)")
+    add_controller_options(p)
+    p.add_argument("--workers", type=bounded_int(1, 256, "--workers"), default=None, metavar="W",
+                   help=f"worker processes running courses in parallel (default: the number of CPUs, "
+                        f"here {os.cpu_count()})")
+    p.add_argument("--video", action="store_true",
+                   help="also draw fig6_strip.png: motion snapshots of every mode on the first course, "
+                        "one row per mode (the paper's Fig. 6); reruns that course here")
+    p.add_argument("-o", "--output", type=Path, default=Path("out/compare"), metavar="DIR",
+                   help="output folder (default: out/compare)")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from afmpc.errors import ConfigError
+    from afmpc.sweep import course_tasks, markdown_table, plot_comparison, run_sweep, summarize
+
+    if args.stones_min > args.stones_max:
+        raise ConfigError(f"--stones-max must be >= --stones-min = {args.stones_min}, got {args.stones_max}")
+    out = out_dir(args.output)
+    tasks = course_tasks(
+        args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
+        speed_mps=args.speed, duration_s=args.duration, fixed_dt_s=args.fixed_dt,
+        controller=args.controller, mpc_inertia=args.mpc_inertia,
+    )
+    workers = args.workers or os.cpu_count() or 1
+    records = run_sweep(tasks, workers, out / "results.jsonl")
+    summary = summarize(records)
+    table = markdown_table(summary)
+    header = (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
+              f"{args.stones_min}-{args.stones_max} stones) at {args.speed:g} m/s, {args.controller}\n\n")
+    (out / "comparison.md").write_text(header + table, encoding="utf-8")
+    write_json(out / "comparison.json", {"courses": args.courses, "seed": args.seed,
+                                         "speed_mps": args.speed, "modes": summary})
+    plot_comparison(records, out / "comparison.png")
+    wrote = ["results.jsonl", "comparison.md", "comparison.json", "comparison.png"]
+    if args.video:
+        _strip(tasks, out / "fig6_strip.png")
+        wrote.append("fig6_strip.png")
+    _report_failures(records)
+    print(header + table, end="")
+    print(f"wrote {out}/{', '.join(wrote)}")
+    return 0
+
+
+def _report_failures(records: list[dict]) -> None:
+    """Runs that never walked, so a sweep whose numbers are all '–' says why."""
+    for r in records:
+        if str(r["reason"]).startswith(("plan failed", "error", "crashed")):
+            print(f"course {r['course']} (seed {r['seed']}) {r['mode']}: {r['reason']}")
+
+
+def _strip(tasks, path: Path) -> None:
+    """Fig. 6: snapshots of each mode's run on the first course, rerun in this process for the log."""
+    from afmpc.scene import build_scene
+    from afmpc.sweep import load_course, walk_course
+    from afmpc.viz import snapshot_strip
+
+    first = [t for t in tasks if t.course == 0]
+    rows, times = {}, []
+    for task in first:
+        record, episode = walk_course(task, progress=True)
+        if episode is None:
+            print(f"fig6 strip: no {task.mode} row ({record['reason']})")
+            continue
+        verdict = "crossed" if record["success"] else "failed"
+        rows[f"{MODE_LABELS[task.mode]}\n{verdict}"] = episode.log["qpos"]
+        times.append(episode.log["t"])
+    if rows:
+        snapshot_strip(build_scene(load_course(first[0])), rows, path, times=times)

@@ -1,0 +1,87 @@
+"""``afmpc walk`` and ``afmpc height``: short closed-loop runs, their files, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from afmpc.cli import main
+
+SPEED_MPS = 1.0
+DURATION_S = 2.0  # settle 0.2 s + ramp 1 s, then ~0.8 s at speed
+
+#: The summary.json fields that `afmpc walk --help` and summarize_walk document.
+WALK_FIELDS = {
+    "success", "reason", "mode", "distance_m", "duration_s", "avg_speed_mps", "steps", "missed_footholds",
+    "stones_reached", "stepping_stones", "mpc_solve_ms", "wbc_solve_ms", "mpc_rate_hz", "real_time_factor",
+    "touchdowns",
+}
+
+
+def test_walk_flat_walks_forward_at_the_command(tmp_path, capsys) -> None:
+    out = tmp_path / "walk"
+    argv = ["walk", "--flat", "--speed", str(SPEED_MPS), "--duration", str(DURATION_S), "-o", str(out)]
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) >= WALK_FIELDS
+    assert summary["success"] is True and summary["mode"] == "fixed"
+    assert summary["duration_s"] == pytest.approx(DURATION_S, abs=0.01)
+    # ramping up from standstill, then at the command: about 1.3 m, and forward, not sideways
+    assert 1.0 < summary["distance_m"] < 1.6
+    assert abs(summary["avg_speed_mps"] - SPEED_MPS) < 0.25
+    assert summary["steps"] >= 8 and summary["missed_footholds"] == 0
+    assert summary["mpc_rate_hz"]["min"] == pytest.approx(1 / 0.03)  # the fixed mode's dt
+    assert summary["mpc_solve_ms"]["median"] > 0 and summary["wbc_solve_ms"]["median"] > 0
+    assert {"t", "foot", "x", "y", "z", "stone", "on_stone"} <= set(summary["touchdowns"][0])
+    for name in ("walk.png", "velocity.png"):
+        assert (out / name).stat().st_size > 10_000
+    with np.load(out / "log.npz") as log:
+        assert log["qpos"].shape == (round(DURATION_S * 1000), 17)
+        assert abs(log["x"][-1, 4]) < 0.15  # lateral drift of the CoM [m]
+    assert "fixed walk on flat ground: SUCCESS" in capsys.readouterr().out
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err and "\n" not in err and "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize(("argv", "option"), [
+    (["--speed", "9"], "--speed"),
+    (["--mode", "foo"], "--mode"),
+    (["--duration", "-1"], "--duration"),
+    (["--flat", "--seed", "3"], "--seed"),
+])
+def test_walk_bad_option_is_an_argparse_error(tmp_path, capsys, argv, option) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["walk", "-o", str(tmp_path / "w"), *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]  # argparse prints its usage above the error line
+    assert last.startswith("afmpc walk: error:") and option in last and "Traceback" not in err
+    assert not (tmp_path / "w").exists()
+
+
+def test_walk_missing_terrain_file_is_one_line(tmp_path, capsys) -> None:
+    missing = tmp_path / "nowhere.json"
+    assert main(["walk", "--terrain", str(missing), "-o", str(tmp_path / "w")]) == 2
+    err = one_line_error(capsys)
+    assert err.startswith("afmpc walk: error:") and "nowhere.json" in err
+    assert not (tmp_path / "w").exists()
+
+
+def test_height_writes_summary_and_plot(tmp_path, capsys) -> None:
+    out = tmp_path / "height"
+    assert main(["height", "--duration", "1", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controller"] == "mpc+wbc" and summary["fell"] is False
+    assert summary["duration_s"] == pytest.approx(1.0, abs=0.01)
+    assert 0.0 < summary["rms_height_error_m"] < summary["amplitude_m"]
+    assert (out / "height_mpc_wbc.png").stat().st_size > 10_000
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith("wrote ")
