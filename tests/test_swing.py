@@ -1,0 +1,117 @@
+"""afmpc.swing: the swing trajectory (endpoints, apex, derivatives) and the foothold policy (eq. 6g)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from afmpc.errors import ConfigError
+from afmpc.swing import SwingConfig, foothold, swing_force, swing_trajectory
+
+P0 = np.array([0.10, 0.08, 0.02])
+P1 = np.array([0.38, 0.11, -0.03])
+T = 0.15
+APEX = 0.10
+CASES = [
+    (P0, P1, T),  # down a stone
+    (P1, P0, 0.25),  # up a stone, slow step
+    (np.array([0.0, -0.09, 0.0]), np.array([0.0, -0.09, 0.0]), 0.10),  # stepping in place
+]
+
+
+@pytest.mark.parametrize("p0, p1, duration", CASES)
+def test_endpoints_and_zero_end_velocities(p0, p1, duration) -> None:
+    for s, p_end in ((0.0, p0), (1.0, p1)):
+        p, v, _ = swing_trajectory(p0, p1, duration, s, APEX)
+        np.testing.assert_allclose(p, p_end, atol=1e-15)
+        np.testing.assert_allclose(v, 0.0, atol=1e-15)
+    # The phase is clipped: before lift-off and after touchdown the foot rests at the ends.
+    np.testing.assert_allclose(swing_trajectory(p0, p1, duration, -0.3, APEX)[0], p0)
+    np.testing.assert_allclose(swing_trajectory(p0, p1, duration, 1.4, APEX)[0], p1)
+
+
+@pytest.mark.parametrize("p0, p1, duration", CASES)
+def test_apex_height_at_mid_swing(p0, p1, duration) -> None:
+    top = max(p0[2], p1[2]) + APEX
+    p_mid, v_mid, _ = swing_trajectory(p0, p1, duration, 0.5, APEX)
+    assert p_mid[2] == pytest.approx(top, abs=1e-15)
+    assert v_mid[2] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(p_mid[:2], 0.5 * (p0[:2] + p1[:2]), atol=1e-15)  # symmetric cubic
+    z = np.array([swing_trajectory(p0, p1, duration, s, APEX)[0][2] for s in np.linspace(0, 1, 2001)])
+    assert z.max() == pytest.approx(top, abs=1e-15)
+    assert np.argmax(z) == 1000  # the maximum is at s = 0.5
+    assert z.min() >= min(p0[2], p1[2]) - 1e-15  # never below the lower end
+
+
+@pytest.mark.parametrize("p0, p1, duration", CASES)
+def test_derivatives_are_those_of_the_position(p0, p1, duration) -> None:
+    """Central differences in time, h = 1 us. The height is two cubics joined at the apex, so z's
+    acceleration jumps there unless both ends are level (-24 (top - z0)/T^2 before, 24 (z1 - top)/T^2
+    after); the sample phases avoid s = 0.5 (the apex itself is checked in the test above)."""
+    h = 1e-6
+    phases = np.linspace(0.01, 0.99, 40)
+    assert np.abs(phases - 0.5).min() > 0.01
+    for s in phases:
+        _, v, a = swing_trajectory(p0, p1, duration, s, APEX)
+        ds = h / duration
+        p_plus, v_plus, _ = swing_trajectory(p0, p1, duration, s + ds, APEX)
+        p_minus, v_minus, _ = swing_trajectory(p0, p1, duration, s - ds, APEX)
+        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-4)
+
+
+def test_horizontal_motion_is_the_smoothstep() -> None:
+    """x(s) = x0 + (x1 - x0)(3 s^2 - 2 s^3), peak speed 1.5 (x1 - x0) / T at s = 0.5."""
+    for s in (0.1, 0.25, 0.5, 0.8):
+        p, v, a = swing_trajectory(P0, P1, T, s, APEX)
+        b = 3 * s**2 - 2 * s**3
+        np.testing.assert_allclose(p[:2], P0[:2] + (P1[:2] - P0[:2]) * b, atol=1e-15)
+        np.testing.assert_allclose(v[:2], (P1[:2] - P0[:2]) * (6 * s - 6 * s**2) / T, atol=1e-13)
+        np.testing.assert_allclose(a[:2], (P1[:2] - P0[:2]) * (6 - 12 * s) / T**2, atol=1e-11)
+    v_mid = swing_trajectory(P0, P1, T, 0.5, APEX)[1]
+    assert v_mid[0] == pytest.approx(1.5 * 0.28 / T)
+
+
+def test_foothold_eq6g_with_equal_periods() -> None:
+    """T_prev = T_now and no feedback: p = p_hip + T/2 v (eq. 6g); only x, y are returned."""
+    p_hip = np.array([0.10, 0.05, 0.50])
+    v = np.array([1.2, -0.1, 0.3])
+    p = foothold(p_hip, v, v_des=v, t_stance_s=0.15, feedback_gain_s=0.0)
+    np.testing.assert_allclose(p, [0.10 + 0.075 * 1.2, 0.05 - 0.075 * 0.1], atol=1e-15)
+    assert p.shape == (2,)
+    p_explicit = foothold(p_hip, v, v_des=v, t_stance_s=0.15, t_stance_prev_s=0.15, feedback_gain_s=0.0)
+    np.testing.assert_allclose(p_explicit, p, atol=0)
+
+
+def test_foothold_with_feedback_and_changing_periods() -> None:
+    """robot.md: p = p_hip + (T_now + T_prev)/2 * v / 2 + 0.03 (v - v_des), worked by hand."""
+    p_hip = np.array([0.10, 0.05, 0.50])
+    v = np.array([1.2, -0.1, 0.0])
+    v_des = np.array([1.5, 0.0, 0.0])
+    # Equal periods 0.15 s: 0.10 + 0.075*1.2 + 0.03*(-0.3) = 0.181; 0.05 - 0.0075 - 0.003 = 0.0395.
+    np.testing.assert_allclose(foothold(p_hip, v, v_des, 0.15), [0.181, 0.0395], atol=1e-15)
+    # T_now 0.15, T_prev 0.25: (0.4/2)/2 = 0.1 s of velocity -> 0.10 + 0.12 - 0.009, 0.05 - 0.01 - 0.003.
+    np.testing.assert_allclose(foothold(p_hip, v, v_des, 0.15, 0.25), [0.211, 0.037], atol=1e-15)
+    # A slower robot than commanded steps shorter (feedback): 0.05 s gain, v = 1.0 vs 1.5.
+    short = foothold(p_hip, np.array([1.0, 0.0]), v_des, 0.2, feedback_gain_s=0.05)
+    np.testing.assert_allclose(short, [0.10 + 0.1 - 0.025, 0.05], atol=1e-15)
+
+
+def test_swing_force_is_the_pd_law_of_eq16() -> None:
+    cfg = SwingConfig(kp=(700.0, 600.0, 500.0), kd=(20.0, 10.0, 5.0))
+    F = swing_force(
+        cfg,
+        np.array([0.3, 0.1, 0.2]),
+        np.array([1.0, 0.0, -0.5]),
+        np.array([0.29, 0.1, 0.22]),
+        np.array([0.8, 0.1, -0.5]),
+    )
+    np.testing.assert_allclose(F, [700 * 0.01 + 20 * 0.2, 10 * -0.1, 500 * -0.02], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs", [dict(apex_m=0.0), dict(apex_m=0.35), dict(kp=(1.0, -1.0, 1.0)), dict(kd=(-1.0, 0.0, 0.0))]
+)
+def test_bad_swing_config_raises(kwargs) -> None:
+    with pytest.raises(ConfigError):
+        SwingConfig(**kwargs)
