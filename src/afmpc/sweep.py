@@ -540,6 +540,17 @@ def markdown_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
 
 
 # ---------------------------------------------------------------------------- figure
+#: Bin width of the foothold error histogram [mm]: the scale of a stone (40-100 mm) in a few bins.
+ERROR_BIN_MM = 10.0
+
+
+def _error_bins(errors_mm: Sequence[float]) -> np.ndarray:
+    """Bin edges ERROR_BIN_MM apart covering the errors, widened when there would be over 60."""
+    lo, hi = min(errors_mm), max(errors_mm)
+    width = max(ERROR_BIN_MM, (hi - lo) / 60.0)
+    return np.arange(np.floor(lo / width) * width, hi + width, width)
+
+
 def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     """Success rate per mode (bars), fraction of stones reached per course (box and points) and the
     optimized mode's foothold errors on stepping stones (histogram); writes a PNG."""
@@ -547,6 +558,7 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     from afmpc.viz import STYLE, VizFileError
 
@@ -584,17 +596,18 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
     ax = axes[2]
     errors = [1000.0 * e for r in records if r["mode"] == "optimized" for e in stepping_errors(r)]
     if errors:
-        ax.hist(errors, bins=min(30, max(5, len(errors) // 3)), color=colors["optimized"], alpha=0.85)
+        ax.hist(errors, bins=_error_bins(errors), color=colors["optimized"], alpha=0.85)
         ax.axvline(0.0, color="k", lw=0.8)
         median = 1000.0 * summary["optimized"]["foothold_error_median_m"]
-        ax.set_title(f"Optimized: foothold error on stones (median |e| {median:.1f} mm)", loc="left",
-                     fontsize=STYLE.title_font_pt)
+        ax.text(0.02, 0.97, f"{len(errors)} touchdowns\nmedian |error| {median:.1f} mm",
+                transform=ax.transAxes, ha="left", va="top", fontsize=STYLE.legend_font_pt + 1)
     else:
         ax.text(0.5, 0.5, "no optimized footholds on stones", transform=ax.transAxes, ha="center",
                 va="center", color="0.4")
-        ax.set_title("Optimized: foothold error on stones", loc="left", fontsize=STYLE.title_font_pt)
+    ax.set_title("Optimized: foothold error on stepping stones", loc="left", fontsize=STYLE.title_font_pt)
     ax.set_xlabel("actual - planned foothold x [mm]")
     ax.set_ylabel("touchdowns")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, alpha=0.35)
 
     path = Path(path)
