@@ -277,11 +277,12 @@ def test_commanded_acceleration_appears_in_mujoco(robot, settled) -> None:
     within 10 % (measured -6.4 %); an x offset mostly becomes a pitch-up here, as the line feet
     cannot hold the moment of a 22 N horizontal push (0.74 of 2 m/s^2 forward).
     """
-    sim, ctl, st = settled
+    sim, _, st = settled
     q, v = st.q_pin, st.v_pin
-    u = ctl._solution.u0.copy()  # the MPC's standing forces
     wbc = Wbc(robot)
     terms = Terms(robot, q, v)
+    u = _static_u(terms)  # forces that hold the robot still (what the standing MPC asks for)
+    assert _within_limits(u, (True, True), ContactLimits(), 0.0)
     rpy = rpy_from_matrix(terms.R)
     contact = np.array([True, True])
     base = wbc.solve(q, v, contact, u, BodyTarget(p=terms.p, rpy=rpy))

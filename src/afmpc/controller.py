@@ -40,6 +40,10 @@ class Reference(Protocol):
         """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
         ...
 
+    def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
+        """Centre-of-pressure range of ``foot`` standing during step ``step_index`` (None: whole foot)."""
+        ...
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -138,13 +142,29 @@ class LocomotionController:
                     out[n, foot] = p_feet_now[foot]  # unused: a swing foot has no input
         return out
 
+    def _horizon_cop(self, i0: int, contact: np.ndarray) -> np.ndarray | None:
+        """Centre-of-pressure ranges (k, 2, 2) over the horizon, or None when the feet are whole."""
+        default = self.config.mpc.limits.cop_interval()
+        out = np.empty((contact.shape[0], 2, 2))
+        narrowed = False
+        for n in range(contact.shape[0]):
+            _, _, j = self.schedule._sample(i0 + n)
+            for foot in range(2):
+                cop = self.reference.stance_cop(j, foot) if contact[n, foot] else None
+                narrowed |= cop is not None
+                out[n, foot] = default if cop is None else cop
+        return out if narrowed else None
+
     def _solve_mpc(self, state: RobotState, p_feet_now: np.ndarray, i0: int) -> None:
         k = self.config.mpc.horizon
         dt, contact, t_start = self.schedule.horizon(i0, k)
         t_end = t_start + dt
         x_ref = self.reference.x_ref(t_end, state)
         p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
-        sol = self.mpc.solve(state.x, Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref))
+        cop = self._horizon_cop(i0, contact)
+        sol = self.mpc.solve(
+            state.x, Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref, cop=cop)
+        )
         if not sol.ok:
             self.mpc_failures += 1
         self._solution = sol
@@ -212,7 +232,13 @@ class LocomotionController:
         if cfg.controller == "mpc+wbc":
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
             swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
-            res = self.wbc.solve(q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None)
+            default = cfg.mpc.limits.cop_interval()
+            cop = np.array(
+                [self.reference.stance_cop(phase.step_index, f) or default for f in range(2)]
+            )
+            res = self.wbc.solve(
+                q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None, cop
+            )
             tau[:] = res.tau  # eq. 14: the stance legs; the swing rows are the swing legs' inverse dynamics
             u_applied = res.u
             wbc_ms = res.total_ms

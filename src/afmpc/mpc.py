@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import proxsuite
+from scipy.linalg import block_diag
 
 from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
 from afmpc.errors import ConfigError, SolverError
@@ -62,10 +63,20 @@ class ContactLimits:
         if not 0.0 <= self.cop_margin <= 1.0:
             raise ConfigError(f"cop_margin must be in [0, 1], got {self.cop_margin}")
 
-    def rows(self) -> np.ndarray:
-        """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`."""
+    def cop_interval(self) -> tuple[float, float]:
+        """Where the centre of pressure may be along the foot [m] (heel side negative)."""
+        return -self.cop_margin * self.heel_m, self.cop_margin * self.toe_m
+
+    def rows(self, cop: tuple[float, float] | None = None) -> np.ndarray:
+        """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`.
+
+        ``cop`` = (d_min, d_max): the centre of pressure's range along the foot [m] relative to the
+        foot centre; the default is the whole foot shrunk by ``cop_margin``. A foot on a stone
+        shorter than the foot gets the stone's range. A centre of pressure d gives M_y = -d F_z.
+        """
         mu, mz = self.mu, self.mu * self.yaw_moment_arm_m
-        toe, heel = self.cop_margin * self.toe_m, self.cop_margin * self.heel_m
+        d_min, d_max = self.cop_interval() if cop is None else cop
+        toe, heel = d_max, -d_min
         return np.array(
             [
                 [1.0, 0.0, -mu, 0.0, 0.0],  # F_x - mu F_z <= 0
@@ -128,18 +139,21 @@ class Horizon:
         contact: (k, 2) bool, foot n in stance during step i.
         p_feet: (k, 2, 3) predicted contact points during step i [m].
         x_ref: (k, 12) reference for x_{i+1}, the state at the end of step i.
+        cop: optional (k, 2, 2) centre-of-pressure range (d_min, d_max) of each foot in each step
+            [m] (see :meth:`ContactLimits.rows`); None: the whole foot.
     """
 
     dt: np.ndarray
     contact: np.ndarray
     p_feet: np.ndarray
     x_ref: np.ndarray
+    cop: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         k = len(self.dt)
-        shapes = {"contact": (k, 2), "p_feet": (k, 2, 3), "x_ref": (k, NX)}
+        shapes = {"contact": (k, 2), "p_feet": (k, 2, 3), "x_ref": (k, NX), "cop": (k, 2, 2)}
         for name, shape in shapes.items():
-            if np.shape(getattr(self, name)) != shape:
+            if getattr(self, name) is not None and np.shape(getattr(self, name)) != shape:
                 raise ConfigError(f"horizon {name} must have shape {shape}")
         if np.any(np.asarray(self.dt) <= 0.0):
             raise ConfigError("horizon dt must be > 0")
@@ -237,7 +251,13 @@ class Mpc:
             else np.zeros(0, int)
         )
         n_feet = int(contact.sum())
-        C = np.kron(np.eye(n_feet), self._rows)
+        if horizon.cop is None:
+            C = np.kron(np.eye(n_feet), self._rows)
+        else:
+            blocks = [
+                cfg.limits.rows(tuple(horizon.cop[i, n])) for i in range(k) for n in range(2) if contact[i, n]
+            ]
+            C = block_diag(*blocks) if blocks else np.zeros((0, 0))
         lo = np.tile(self._row_lo, n_feet)
         hi = np.tile(self._row_hi, n_feet)
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)

@@ -58,6 +58,9 @@ class HeightReference:
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
         return self.feet[foot]
 
+    def stance_cop(self, step_index: int, foot: int) -> None:
+        return None  # flat ground: the whole foot
+
 
 @dataclass(frozen=True)
 class SpeedProfile:
@@ -133,6 +136,9 @@ class VelocityReference:
         x[:, 3:6] = self._p_ref(t, state)
         x[:, 9] = self.profile.speed(t)
         return x
+
+    def stance_cop(self, step_index: int, foot: int) -> None:
+        return None  # the policy modes do not know stone sizes: the whole foot
 
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
         """Touchdown point of ``foot`` at the end of step ``step_index``'s swing (eq. 6g + feedback)."""

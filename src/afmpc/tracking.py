@@ -18,6 +18,7 @@ from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.plan import Plan
 from afmpc.sim import RobotState
+from afmpc.swing import foothold
 from afmpc.wbc import BodyTarget
 
 #: A platform foothold keeps the whole line foot this far inside the platform's edges [m].
@@ -44,6 +45,8 @@ class TrackingConfig:
         platform_slack_m: largest correction along x on a platform [m] (the foot stays on it).
         lateral_slack_m: largest sideways correction [m].
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
+        cop_stone_margin: share of the nominal stone's half length the centre of pressure may use
+            (true stones are 0.04-0.10 m; the nominal map says 0.07 m).
     """
 
     feedback_gain_s: float = 0.24
@@ -52,6 +55,7 @@ class TrackingConfig:
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.05
     min_width_m: float = 0.04
+    cop_stone_margin: float = 0.6
 
 
 class PlanReference:
@@ -66,6 +70,17 @@ class PlanReference:
         stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
         self._on_stone = (stones > 0) & (stones < n_stones - 1)
         self._t_td = np.array([s.t_start + s.duration for s in steps])
+        # Stance foothold of each step on a stepping stone: (stone centre - foot centre, half size).
+        nominal = plan.terrain().nominal()
+        self._stance_foot = [s.stance for s in steps]
+        self._stance_stone: list[tuple[float, float] | None] = []
+        for step in steps:
+            k = int(step.stone)
+            if 0 < k < n_stones - 1:
+                st = nominal.stones[k]
+                self._stance_stone.append((st.x - float(step.foothold[0]), 0.5 * st.size_x))
+            else:
+                self._stance_stone.append(None)
         terrain = plan.terrain()
         margin = FOOT_MARGIN_M
         self._platform_x = []
@@ -77,6 +92,9 @@ class PlanReference:
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)
         self._stride = np.array([stride[0], 0.0, 0.0])
         self._x_end = plan.x[-1].copy()
+        self._half_width = (
+            0.5 * float(abs(self._targets[-1][1] - self._targets[-2][1])) if len(steps) > 1 else 0.08
+        )
         self._t_end = plan.duration
 
     def _x(self, t: float) -> np.ndarray:
@@ -85,6 +103,20 @@ class PlanReference:
         x = self._x_end.copy()
         x[3:6] += x[9:12] * (t - self._t_end)  # continue at the final velocity
         return x
+
+    def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
+        """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
+        ``cop_stone_margin``), measured from the planned foot centre; on a platform: the whole foot."""
+        if step_index < len(self._stance_foot) and self._stance_foot[step_index] != foot:
+            step_index -= 1  # the other foot: still down from the previous step (late lift-off)
+        if not 0 <= step_index < len(self._stance_stone):
+            return None
+        stone = self._stance_stone[step_index]
+        if stone is None:
+            return None
+        centre, half = stone
+        half *= self.config.cop_stone_margin
+        return centre - half, centre + half
 
     def body(self, t: float, state: RobotState) -> BodyTarget:
         x = self._x(t)
@@ -119,9 +151,14 @@ class PlanReference:
             y_body = state.x[4] + state.x[10] * remaining
             target[1] = y_body + side * max(side * (target[1] + dy - y_body), cfg.min_width_m)
             return target
-        # After the plan: each foot keeps stepping by two strides from its last planned landing.
-        last = int(np.flatnonzero(self._swing_foot == foot)[-1])
-        return self._targets[last] + self._stride * 2 * ((step_index - last) // 2)
+        # After the plan (on the goal platform): the inverted-pendulum policy at the final speed.
+        T = float(self._t_td[-1] - self._t_td[-2]) if len(self._t_td) > 1 else 0.15
+        t_td = float(self._t_td[-1]) + T * (step_index - len(self._targets) + 1)
+        remaining = max(t_td - state.t, 0.0)
+        side = 1.0 if foot == 0 else -1.0
+        p = state.x[3:5] + state.x[9:11] * remaining
+        xy = foothold(p + np.array([0.0, side * self._half_width]), state.x[9:11], self._x_end[9:11], T)
+        return np.array([xy[0], xy[1], self._targets[-1][2]])
 
 
 def plan_schedule(plan: Plan) -> GaitSchedule:

@@ -115,7 +115,9 @@ class TrajOptOptions:
     """Mean run-up step length the automatic run-up count assumes."""
     min_runup_steps: int = 2
     """Fewest run-up touchdowns of the automatic count."""
-    goal_steps: int = 2
+    goal_steps: int = 4
+    platform_policy_tolerance_m: float = 0.05
+    """On a platform, eq. 6g holds sideways and within this band along x."""
     """Touchdowns on the goal platform; the plan ends at the last one."""
     swing_height_m: float = 0.10
     """Apex of the swing foot's path above the straight line from lift-off to touchdown."""
@@ -175,7 +177,8 @@ class TrajOptOptions:
                 raise bad(name, "> 0")
         nonneg = (
             "yaw_moment_arm_m", "joint_margin_rad", "swing_height_m", "foot_margin_m", "speed_tolerance",
-            "max_step_height_m", "w_speed", "w_force", "w_moment", "w_omega", "w_lateral_speed",
+            "max_step_height_m", "platform_policy_tolerance_m",
+            "w_speed", "w_force", "w_moment", "w_omega", "w_lateral_speed",
             "w_vertical_speed", "w_lateral_position", "w_height",
             "w_period_change", "w_attitude",
         )
@@ -559,18 +562,23 @@ class TrajOptProblem:
                 lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
                 add(PF[3 * sw : 3 * sw + 3, K * l + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
 
-        # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l): in x and y on a
-        # stepping stone; sideways only on a platform, where x is free. Without the lateral policy on
-        # the platforms the optimum walks the run-up with crossed feet on the centre line.
+        # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l), on the platforms too,
+        # where along x it holds within a band. With the platform footholds left free the optimum
+        # walked the run-up with crossed feet on the centre line and put each foot under the body,
+        # so that it lifted off 0.3 m behind the hip with the knee straight, where the swing leg
+        # cannot follow; held exactly along x, the run-up's speed jumped between two knots.
         for l in range(1, S + 1):
             k = K * l
             n = lay.stance_leg(l)
             t_stance = K * DT[min(l, S - 1)]
             p_hip = hips[3 * n : 3 * n + 2, k]
             v = X[9:11, k]
-            axes = slice(0, 2) if lay.foothold_kind(l) == "stone" else slice(1, 2)
             residual = PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v
-            add(residual[axes], 0.0, 0.0)
+            if lay.foothold_kind(l) == "stone":
+                add(residual, 0.0, 0.0)
+            else:  # a platform: sideways exact, along x within a band (the run-up accelerates)
+                tol = o.platform_policy_tolerance_m
+                add(residual, [-tol, 0.0], [tol, 0.0])
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)
@@ -600,7 +608,9 @@ class TrajOptProblem:
             stone = terrain.stones[lay.foothold_stone(j, n_all)]
             kind = lay.foothold_kind(j)
             if kind == "stone":
-                lo[j, 0] = hi[j, 0] = stone.x
+                # The line foot reaches 0.08 m ahead of foot_center and 0.04 m behind: centring the
+                # foot's middle, not its ankle, on the stone keeps the toe off the next stone.
+                lo[j, 0] = hi[j, 0] = stone.x - 0.5 * (o.toe_m - o.heel_m)
             else:
                 lo[j, 0] = stone.x_min + o.heel_m + o.foot_margin_m
                 hi[j, 0] = stone.x_max - o.toe_m - o.foot_margin_m

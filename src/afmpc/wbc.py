@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 import proxsuite
+from scipy.linalg import block_diag
 
 from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
@@ -188,11 +189,13 @@ class Wbc:
         u: np.ndarray,
         target: BodyTarget,
         swing_acc: dict[int, np.ndarray] | None = None,
+        cop: np.ndarray | None = None,
     ) -> WbcResult:
         """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target.
 
         ``swing_acc`` maps a swinging foot to its desired 5-D acceleration (linear (3), world; angular
-        about the yaw frame's y and z), the rows of :meth:`RobotModel.contact_jacobians`.
+        about the yaw frame's y and z), the rows of :meth:`RobotModel.contact_jacobians`. ``cop``
+        (2, 2) gives each foot's centre-of-pressure range (see :meth:`ContactLimits.rows`).
         """
         t_start = time.perf_counter()
         robot, cfg = self.robot, self.config
@@ -243,10 +246,13 @@ class Wbc:
         rhs = M @ qdd_cmd + h - Jc.T @ u_st  # eq. 14 with zero relaxation
         A_eq = np.hstack([M[:N_BASE], -Jc[:, :N_BASE].T])
         b_eq = -rhs[:N_BASE]
-        m_u = lay.C_u.shape[0]
+        C_u = lay.C_u
+        if cop is not None and stance:
+            C_u = block_diag(*[cfg.limits.rows(tuple(cop[f])) for f in stance])
+        m_u = C_u.shape[0]
         C = np.zeros((m_u + lay.joints.size, n))
-        C[:m_u, NV:] = lay.C_u
-        Cu_u = lay.C_u @ u_st
+        C[:m_u, NV:] = C_u
+        Cu_u = C_u @ u_st
         # Torque rows (eq. 13c) of the stance legs: tau = rhs_j + M_j dqdd - Jc_j^T du.
         C[m_u:, :NV] = M[lay.joints]
         C[m_u:, NV:] = -Jc[:, lay.joints].T

@@ -33,8 +33,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    metavar="N",
                    help="touchdowns on the start platform before the first stone "
                         "(default: automatic from the run-up length, 0.25 m per step)")
-    p.add_argument("--goal-steps", type=bounded_int(1, 10, "--goal-steps"), default=2,
-                   metavar="N", help="touchdowns on the goal platform (default: 2)")
+    p.add_argument("--goal-steps", type=bounded_int(1, 10, "--goal-steps"), default=4,
+                   metavar="N", help="touchdowns on the goal platform (default: 4)")
     p.add_argument("--max-iter", type=bounded_int(1, 10000, "--max-iter"), default=500,
                    metavar="N", help="IPOPT iteration limit (default: 500)")
     p.add_argument("-o", "--output", type=Path, default=Path(DEFAULT_OUTPUT), metavar="PLAN.npz",
