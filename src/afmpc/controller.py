@@ -59,6 +59,9 @@ class ControllerConfig:
             the contacts and the body, so that the stance leg's torques anticipate the swinging
             leg's reaction on the trunk. Off by default: on flat ground at 1.5 m/s it made the
             trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell.
+        mpc_com_offset: tell the MPC where the whole robot's CoM is relative to the trunk's, so its
+            rigid body feels the moment of the legs' weight (with a leg lifted, 2.6 kg hang 8 cm
+            to the side); the paper's model has massless legs.
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
     """
@@ -69,6 +72,7 @@ class ControllerConfig:
     swing: SwingConfig = field(default_factory=SwingConfig)
     swing_bias_compensation: bool = True
     swing_feedforward: bool = False
+    mpc_com_offset: bool = True
     touchdown_phase: float = 0.4
 
     def __post_init__(self) -> None:
@@ -162,8 +166,12 @@ class LocomotionController:
         x_ref = self.reference.x_ref(t_end, state)
         p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
         cop = self._horizon_cop(i0, contact)
+        com_offset = None
+        if self.config.mpc_com_offset:
+            com_offset = self.robot.com_position(state.q_pin) - state.x[3:6]
         sol = self.mpc.solve(
-            state.x, Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref, cop=cop)
+            state.x,
+            Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref, cop=cop, com_offset=com_offset),
         )
         if not sol.ok:
             self.mpc_failures += 1
@@ -217,8 +225,9 @@ class LocomotionController:
         stance = scheduled & (state.contact | (phase.phase >= cfg.touchdown_phase))
         if not stance.any():
             # Late touchdown: the feet still on the ground keep supporting the robot (the WBC gives
-            # them force through its relaxation) rather than pushing with a leg in the air.
-            stance = state.contact.copy() if state.contact.any() else scheduled
+            # them force through its relaxation) rather than pushing with a leg in the air; with no
+            # foot on the ground both legs swing towards their footholds.
+            stance = state.contact.copy()
         for foot in range(2):
             if not stance[foot]:
                 u_mpc[foot_input_index(foot)] = 0.0
@@ -233,9 +242,7 @@ class LocomotionController:
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
             swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
             default = cfg.mpc.limits.cop_interval()
-            cop = np.array(
-                [self.reference.stance_cop(phase.step_index, f) or default for f in range(2)]
-            )
+            cop = np.array([self.reference.stance_cop(phase.step_index, f) or default for f in range(2)])
             res = self.wbc.solve(
                 q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None, cop
             )

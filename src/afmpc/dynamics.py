@@ -91,11 +91,28 @@ def continuous_ab(
     return A, B
 
 
-def augmented_ab(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 7: A_hat (15, 15), B_hat (15, 10) with gravity as a constant state feeding pdot_c."""
+def gravity_moment(yaw: float, com_offset: np.ndarray, params: SrbParams) -> np.ndarray:
+    """(3, 3) map from g to the angular acceleration of gravity acting at an offset CoM.
+
+    p_c is the trunk's CoM; the legs (47 % of this robot's mass) put the whole robot's CoM
+    ``com_offset`` (3,) [m] away from it, world frame, so gravity has a moment m r x g about p_c.
+    """
+    return np.linalg.inv(params.inertia_world(yaw)) @ (params.mass_kg * skew(np.asarray(com_offset)))
+
+
+def augmented_ab(
+    A: np.ndarray, B: np.ndarray, gravity_moment: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 7: A_hat (15, 15), B_hat (15, 10) with gravity as a constant state feeding pdot_c.
+
+    ``gravity_moment`` (3, 3), from :func:`gravity_moment`, adds the moment of gravity about p_c
+    when the CoM is offset from it (zero in the paper's model).
+    """
     A_hat = np.zeros((NX_AUG, NX_AUG))
     A_hat[:NX, :NX] = A
     A_hat[V_C, G] = np.eye(3)
+    if gravity_moment is not None:
+        A_hat[OMEGA, G] = gravity_moment
     B_hat = np.zeros((NX_AUG, NU))
     B_hat[:NX] = B
     return A_hat, B_hat
@@ -135,13 +152,19 @@ def discrete_step_matrices(
 
 
 def discrete_horizon_matrices(
-    yaw: np.ndarray, p_c: np.ndarray, p_feet: np.ndarray, dt: np.ndarray, params: SrbParams
+    yaw: np.ndarray,
+    p_c: np.ndarray,
+    p_feet: np.ndarray,
+    dt: np.ndarray,
+    params: SrbParams,
+    com_offset: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A[i], B[i] for a whole horizon at once: (k, 15, 15) and (k, 15, 10).
 
     Args:
         yaw: (k,) yaw per step [rad]; p_c: (k, 3) CoM per step [m]; p_feet: (k, 2, 3) contact
-            points per step [m]; dt: (k,) sampling time of each step [s].
+            points per step [m]; dt: (k,) sampling time of each step [s]; com_offset: (3,) the
+            whole robot's CoM relative to p_c [m] (see :func:`gravity_moment`), None: zero.
 
     Equal to ``discretize(*augmented_ab(*continuous_ab(...)), dt[i])`` (tests check it), written
     in closed form and vectorized because the MPC rebuilds the horizon every update: with
@@ -163,6 +186,10 @@ def discrete_horizon_matrices(
     Ad[:, P_C, V_C] = eye * dt[:, None, None]
     Ad[:, P_C, G] = eye * h2[:, None, None]
     Ad[:, V_C, G] = eye * dt[:, None, None]
+    if com_offset is not None:  # gravity's moment about p_c (see gravity_moment)
+        Gw = I_inv @ (params.mass_kg * skew(np.asarray(com_offset, float)))
+        Ad[:, OMEGA, G] = Gw * dt[:, None, None]
+        Ad[:, THETA, G] = (Rz_T @ Gw) * h2[:, None, None]
     r = np.asarray(p_feet, float) - np.asarray(p_c, float)[:, None, :]  # (k, 2, 3) lever arms
     B_omega = np.empty((k, 3, NU))  # angular acceleration per unit input
     Lw = Rz @ L_SELECT

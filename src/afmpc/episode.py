@@ -38,7 +38,9 @@ class WalkOptions:
         speed_mps: commanded forward speed [m/s].
         duration_s: simulated time limit [s]; None: until success or ``max_duration_s``.
         fixed_dt_s: sampling time of the fixed mode and of the run-up in the manual mode [s].
-        settle_s: double stance before the first step [s].
+        settle_s: double stance before the first step (fixed and manual modes) [s].
+        plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
+            measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
         ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s].
         success_margin_m: success when the CoM passes the goal platform's near edge by this [m].
         max_duration_s: hard cap on the simulated time [s].
@@ -50,6 +52,7 @@ class WalkOptions:
     duration_s: float | None = None
     fixed_dt_s: float = 0.03
     settle_s: float = 0.2
+    plan_settle_s: float = 0.0
     ramp_s: float = 1.0
     success_margin_m: float = 0.3
     max_duration_s: float = 30.0

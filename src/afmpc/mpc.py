@@ -55,9 +55,7 @@ class ContactLimits:
         if not 0.0 < self.mu <= 2.0:
             raise ConfigError(f"mu must be in (0, 2], got {self.mu}")
         if not 0.0 < self.f_min_n < self.f_max_n:
-            raise ConfigError(
-                f"force bounds need 0 < f_min_n < f_max_n, got {self.f_min_n}, {self.f_max_n}"
-            )
+            raise ConfigError(f"force bounds need 0 < f_min_n < f_max_n, got {self.f_min_n}, {self.f_max_n}")
         if self.toe_m <= 0.0 or self.heel_m <= 0.0 or self.yaw_moment_arm_m < 0.0:
             raise ConfigError("toe_m and heel_m must be > 0 and yaw_moment_arm_m >= 0")
         if not 0.0 <= self.cop_margin <= 1.0:
@@ -141,6 +139,8 @@ class Horizon:
         x_ref: (k, 12) reference for x_{i+1}, the state at the end of step i.
         cop: optional (k, 2, 2) centre-of-pressure range (d_min, d_max) of each foot in each step
             [m] (see :meth:`ContactLimits.rows`); None: the whole foot.
+        com_offset: optional (3,) whole-robot CoM relative to p_c [m], world frame, held over the
+            horizon: the moment of gravity about p_c (:func:`afmpc.dynamics.gravity_moment`).
     """
 
     dt: np.ndarray
@@ -148,10 +148,17 @@ class Horizon:
     p_feet: np.ndarray
     x_ref: np.ndarray
     cop: np.ndarray | None = None
+    com_offset: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         k = len(self.dt)
-        shapes = {"contact": (k, 2), "p_feet": (k, 2, 3), "x_ref": (k, NX), "cop": (k, 2, 2)}
+        shapes = {
+            "contact": (k, 2),
+            "p_feet": (k, 2, 3),
+            "x_ref": (k, NX),
+            "cop": (k, 2, 2),
+            "com_offset": (3,),
+        }
         for name, shape in shapes.items():
             if getattr(self, name) is not None and np.shape(getattr(self, name)) != shape:
                 raise ConfigError(f"horizon {name} must have shape {shape}")
@@ -229,7 +236,7 @@ class Mpc:
         # Linearize each step about the reference (yaw, p_c): the lever arms p_n - p_c.
         x_lin = np.vstack([x0[None], horizon.x_ref[:-1]])
         Ad, Bd = discrete_horizon_matrices(
-            x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb
+            x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
         )
         Sx = np.empty((k * NX_AUG, NX_AUG))
         Su = np.zeros((k * NX_AUG, k * NU))
@@ -266,9 +273,7 @@ class Mpc:
         H = 2.0 * (Sz.T @ QSz)
         H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
         g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
-        return MpcProblem(
-            active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon
-        )
+        return MpcProblem(active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon)
 
     def solve(self, x0: np.ndarray, horizon: Horizon) -> MpcSolution:
         """Build and solve; on a solver failure keep the last feasible plan (shifted by one step).
@@ -295,9 +300,7 @@ class Mpc:
             qp.init(prob.H, prob.g, None, None, prob.C, prob.l, prob.u)
             self._qp = qp
         else:
-            qp.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            )
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             qp.update(H=prob.H, g=prob.g, C=prob.C, l=prob.l, u=prob.u)
         qp.solve()
         t2 = time.perf_counter()

@@ -229,7 +229,8 @@ class Simulator:
                     self.model.geom(robot_geom).name
                     or self.model.body(int(self.model.geom_bodyid[robot_geom])).name
                 )
-                return f"non-foot contact ({part})"
+                where = self.model.geom(other).name or "the floor"
+                return f"non-foot contact ({part} on {where} at x = {c.pos[0]:.2f} m)"
             if other not in self._stone_of_geom:
                 return "foot touched the floor below the stones"
         return None

@@ -61,9 +61,14 @@ class TrackingConfig:
 class PlanReference:
     """A :class:`afmpc.controller.Reference` that reads an optimized :class:`Plan`."""
 
-    def __init__(self, plan: Plan, config: TrackingConfig | None = None) -> None:
+    def __init__(self, plan: Plan, config: TrackingConfig | None = None, settle_s: float = 0.0) -> None:
         self.plan = plan
         self.config = config if config is not None else TrackingConfig()
+        # A double-stance settle phase before the plan starts: the plan's time and step numbers are
+        # the controller's shifted by it (the MPC sees the first single support coming and moves
+        # the CoM towards the stance foot, which the plan, starting in single support, cannot).
+        self.settle_s = settle_s
+        self._step_offset = 1 if settle_s > 0.0 else 0
         steps = plan.step_schedule()
         n_stones = len(plan.terrain().stones)
         # Whether step l's swing lands on a stepping stone (not a platform): footholds P_{l+1}.
@@ -98,6 +103,8 @@ class PlanReference:
         self._t_end = plan.duration
 
     def _x(self, t: float) -> np.ndarray:
+        """The plan's state at controller time t (the initial knot during the settle phase)."""
+        t = max(t - self.settle_s, 0.0)
         if t <= self._t_end:
             return self.plan.interpolate(t)[0]
         x = self._x_end.copy()
@@ -107,6 +114,9 @@ class PlanReference:
     def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
         """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
         ``cop_stone_margin``), measured from the planned foot centre; on a platform: the whole foot."""
+        step_index -= self._step_offset
+        if step_index < 0:
+            return None
         if step_index < len(self._stance_foot) and self._stance_foot[step_index] != foot:
             step_index -= 1  # the other foot: still down from the previous step (late lift-off)
         if not 0 <= step_index < len(self._stance_stone):
@@ -126,10 +136,13 @@ class PlanReference:
         return np.array([self._x(float(ti)) for ti in t])
 
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
+        step_index -= self._step_offset
+        if step_index < 0:  # the settle phase: both feet where the plan starts
+            return self.plan.p_foot[0, foot].copy()
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            t_td = float(self._t_td[step_index])
+            t_td = float(self._t_td[step_index]) + self.settle_s
             x_plan = self._x(t_td)
             # Where the CoM will be at touchdown, against the plan: a body ahead of (or faster than)
             # the plan needs its foot further ahead to brake, as the policy of eq. 6g would place it.
@@ -153,7 +166,7 @@ class PlanReference:
             return target
         # After the plan (on the goal platform): the inverted-pendulum policy at the final speed.
         T = float(self._t_td[-1] - self._t_td[-2]) if len(self._t_td) > 1 else 0.15
-        t_td = float(self._t_td[-1]) + T * (step_index - len(self._targets) + 1)
+        t_td = float(self._t_td[-1]) + self.settle_s + T * (step_index - len(self._targets) + 1)
         remaining = max(t_td - state.t, 0.0)
         side = 1.0 if foot == 0 else -1.0
         p = state.x[3:5] + state.x[9:11] * remaining
@@ -161,13 +174,19 @@ class PlanReference:
         return np.array([xy[0], xy[1], self._targets[-1][2]])
 
 
-def plan_schedule(plan: Plan) -> GaitSchedule:
+def plan_schedule(plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03) -> GaitSchedule:
     """The plan's gait: one step per planned step, the planned dt, the planned stance feet."""
     return GaitSchedule.walking(
-        [float(dt) for dt in plan.step_dt], first_stance=int(plan.step_stance[0]), settle_s=0.0
+        [float(dt) for dt in plan.step_dt],
+        first_stance=int(plan.step_stance[0]),
+        settle_s=settle_s,
+        settle_dt_s=settle_dt_s,
     )
 
 
 def plan_controller(robot: RobotModel, plan: Plan, options, state: RobotState) -> LocomotionController:
     """The loop of the optimized mode for ``plan`` (options: :class:`afmpc.episode.WalkOptions`)."""
-    return LocomotionController(robot, plan_schedule(plan), PlanReference(plan), options.controller)
+    settle = options.plan_settle_s
+    schedule = plan_schedule(plan, settle, options.fixed_dt_s)
+    settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
+    return LocomotionController(robot, schedule, PlanReference(plan, settle_s=settle), options.controller)
