@@ -251,8 +251,8 @@ def _standing_loop(robot: RobotModel, duration_s: float):
 
 @pytest.fixture(scope="module")
 def settled(robot):
-    """0.5 s of standing: both feet in contact, at rest (|v| < 1e-4)."""
-    sim, ctl, states = _standing_loop(robot, 0.5)
+    """1 s of standing: both feet in contact, at rest (|v| < 1e-4; measured 3e-6, 9e-4 after 0.5 s)."""
+    sim, ctl, states = _standing_loop(robot, 1.0)
     st = states[-1]
     assert st.contact.all() and np.abs(st.v_pin).max() < 1e-4
     return sim, ctl, st
