@@ -452,7 +452,7 @@ def test_failure_after_a_good_solve_keeps_the_last_plan_shifted() -> None:
     bad_x = x0.copy()
     bad_x[3] = np.nan
     first = mpc.solve(bad_x, hz)
-    assert not first.ok and first.status == "PROXQP_MAX_ITER_REACHED"
+    assert not first.ok and first.status == "non-finite state"
     np.testing.assert_array_equal(first.U, _shifted(good.U))
     np.testing.assert_array_equal(first.X, _shifted(good.X))
     assert np.all(np.isfinite(first.U))
@@ -480,11 +480,6 @@ def test_iteration_limit_after_a_good_solve_keeps_the_plan(instances) -> None:
     np.testing.assert_array_equal(bad.X, _shifted(good.X))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: Mpc.solve hands non-finite x0/horizon data to ProxQP, which then spends ~13 ms per "
-    "iteration until max_iter (12.7 s at the default 1000) before ok=False; it should reject them first",
-)
 def test_non_finite_input_is_rejected_before_the_solver() -> None:
     x0, hz = _equilibrium()
     mpc = Mpc(MpcConfig(max_iter=10))  # a valid QP of this size takes < 1 ms for 10 iterations
@@ -534,7 +529,6 @@ def test_bad_contact_limits_raise(kwargs) -> None:
         ContactLimits(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="MpcConfig does not validate eps_abs and max_iter (accepts <= 0)")
 @pytest.mark.parametrize("kwargs", [dict(eps_abs=0.0), dict(max_iter=0)])
 def test_bad_solver_settings_raise(kwargs) -> None:
     with pytest.raises(ConfigError):

@@ -166,8 +166,9 @@ def test_touchdowns_lie_on_their_stones(plan, course):
             stone = terrain.stones[i]
             assert stone.contains(p[0], p[1]), (j, i, p)
         if 0 < i < len(course.stones) - 1:
-            # a stepping stone: its (nominal) centre and top
-            assert p[0] == pytest.approx(nominal.stones[i].x, abs=1e-9)
+            # a stepping stone: the line foot's middle on its (nominal) centre, the sole on its top
+            mid = p[0] + 0.5 * (OPTIONS.toe_m - OPTIONS.heel_m)
+            assert mid == pytest.approx(nominal.stones[i].x, abs=1e-9)
             assert p[2] == pytest.approx(nominal.stones[i].top, abs=1e-9)
         else:
             # a platform: the whole line foot on it

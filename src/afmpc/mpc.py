@@ -126,6 +126,10 @@ class MpcConfig:
             raise ConfigError(f"q_weights needs {NX} non-negative values")
         if self.r_weight <= 0.0:
             raise ConfigError(f"r_weight must be > 0, got {self.r_weight}")
+        if not self.eps_abs > 0.0:
+            raise ConfigError(f"eps_abs must be > 0, got {self.eps_abs}")
+        if self.max_iter < 1:
+            raise ConfigError(f"max_iter must be >= 1, got {self.max_iter}")
 
 
 @dataclass(frozen=True)
@@ -164,6 +168,10 @@ class Horizon:
                 raise ConfigError(f"horizon {name} must have shape {shape}")
         if np.any(np.asarray(self.dt) <= 0.0):
             raise ConfigError("horizon dt must be > 0")
+        for name in ("dt", "p_feet", "x_ref", "cop", "com_offset"):
+            value = getattr(self, name)
+            if value is not None and not np.all(np.isfinite(value)):
+                raise ConfigError(f"horizon {name} is not finite")
 
 
 @dataclass
@@ -281,6 +289,9 @@ class Mpc:
         Raises :class:`SolverError` only when the very first solve fails (nothing to fall back on).
         """
         t0 = time.perf_counter()
+        if not np.all(np.isfinite(x0)):
+            # A broken state estimate: the solver would iterate to its limit on NaNs; keep the plan.
+            return self._keep_last("non-finite state", 0.0, 0.0)
         prob = self.build(x0, horizon)
         t1 = time.perf_counter()
         n, m = prob.H.shape[0], prob.C.shape[0]
@@ -320,12 +331,16 @@ class Mpc:
             )
             self._last = sol
             return sol
+        return self._keep_last(status.name, build_ms, solve_ms)
+
+    def _keep_last(self, status: str, build_ms: float, solve_ms: float) -> MpcSolution:
+        """The last feasible plan shifted by one step, reported as not ok (status says why)."""
         if self._last is None:
-            raise SolverError("ProxQP (MPC)", status.name, "first solve, no earlier plan to keep")
+            raise SolverError("ProxQP (MPC)", status, "first solve, no earlier plan to keep")
         # Keep the last feasible plan: drop its first step, repeat its last one.
         last = self._last
         U = np.vstack([last.U[1:], last.U[-1:]])
         X = np.vstack([last.X[1:], last.X[-1:]])
         self._last = MpcSolution(U, X, last.status, True, last.build_ms, last.solve_ms, 0)
         self._qp = None  # re-initialize next time rather than warm-start from a failed state
-        return MpcSolution(U, X, status.name, False, build_ms, solve_ms, 0)
+        return MpcSolution(U, X, status, False, build_ms, solve_ms, 0)

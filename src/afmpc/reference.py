@@ -22,23 +22,34 @@ from afmpc.wbc import BodyTarget
 
 @dataclass(frozen=True)
 class HeightReference:
-    """Double stance, feet fixed, z(t) = z0 + amplitude sin(2 pi f (t - start)) after ``start_s``."""
+    """Double stance, feet fixed, z(t) = z0 + e(t) amplitude sin(2 pi f (t - start)) after ``start_s``.
+
+    The envelope e rises smoothly from 0 to 1 over ``ramp_s`` (a smoothstep), so the command starts
+    without a jump in velocity; position, velocity and acceleration are exact derivatives.
+    """
 
     p0: np.ndarray  # initial CoM position (3,) [m]
     feet: np.ndarray  # (2, 3) foot positions [m] (they do not move)
     amplitude_m: float = 0.05
     frequency_hz: float = 1.0
     start_s: float = 0.5
+    ramp_s: float = 0.5
 
     def height(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Commanded height, vertical velocity and acceleration at times t."""
         t = np.asarray(t, float)
         w = 2.0 * np.pi * self.frequency_hz
         tau = np.maximum(t - self.start_s, 0.0)
-        on = t >= self.start_s
-        z = self.p0[2] + self.amplitude_m * np.sin(w * tau) * on
-        dz = self.amplitude_m * w * np.cos(w * tau) * on
-        ddz = -self.amplitude_m * w * w * np.sin(w * tau) * on
+        r = np.clip(tau / self.ramp_s, 0.0, 1.0) if self.ramp_s > 0.0 else np.ones_like(tau)
+        ramping = (r < 1.0) & (tau > 0.0)
+        e = 3 * r**2 - 2 * r**3
+        de = np.where(ramping, (6 * r - 6 * r**2) / max(self.ramp_s, 1e-12), 0.0)
+        dde = np.where(ramping, (6 - 12 * r) / max(self.ramp_s, 1e-12) ** 2, 0.0)
+        s, c = np.sin(w * tau), np.cos(w * tau)
+        A = self.amplitude_m
+        z = self.p0[2] + A * e * s
+        dz = A * (de * s + e * w * c)
+        ddz = A * (dde * s + 2 * de * w * c - e * w * w * s)
         return z, dz, ddz
 
     def body(self, t: float, state: RobotState) -> BodyTarget:

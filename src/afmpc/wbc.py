@@ -136,8 +136,9 @@ class Wbc:
         self._kd = np.concatenate([cfg.kd_pos, cfg.kd_ori])
         self._rows = cfg.limits.rows()
         self._row_lo, self._row_hi = cfg.limits.bounds()
-        self._qp: proxsuite.proxqp.dense.QP | None = None
-        self._qp_dims: tuple[int, int, int] | None = None
+        # One warm-started QP per stance pattern: left and right single support have the same size,
+        # and warm-starting one from the other's solution made ProxQP hit its iteration limit.
+        self._qps: dict[tuple[tuple[int, ...], tuple[int, int, int]], proxsuite.proxqp.dense.QP] = {}
         self._layouts: dict[tuple[int, ...], _Layout] = {}
 
     def task_acceleration(
@@ -263,8 +264,9 @@ class Wbc:
 
         t0 = time.perf_counter()
         dims = (n, N_BASE, C.shape[0])
-        qp = self._qp
-        if qp is None or self._qp_dims != dims:
+        key = (stance, dims)
+        qp = self._qps.get(key)
+        if qp is None:
             qp = proxsuite.proxqp.dense.QP(*dims)
             qp.settings.eps_abs = cfg.eps_abs
             qp.settings.eps_rel = 0.0
@@ -275,7 +277,7 @@ class Wbc:
             qp.settings.max_iter = cfg.max_iter
             qp.settings.verbose = False
             qp.init(lay.H, g, A_eq, b_eq, C, lo, hi)
-            self._qp, self._qp_dims = qp, dims
+            self._qps[key] = qp
         else:
             qp.settings.initial_guess = _WARM_START
             qp.update(A=A_eq, b=b_eq, C=C, l=lo, u=hi)
@@ -287,7 +289,7 @@ class Wbc:
             z = np.array(qp.results.x)
         else:
             z = np.zeros(n)  # fall back on the unrelaxed MPC input
-            self._qp = None
+            self._qps.pop(key, None)
         dqdd, du = z[:NV], z[NV:]
         tau_full = rhs + M @ dqdd - Jc.T @ du
         u_out = u.copy()

@@ -63,8 +63,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"{name:8s} rms {1e3 * summary['rms_height_error_m']:.1f} mm, max "
             f"{1e3 * summary['max_height_error_m']:.1f} mm, {fell}; "
-            f"MPC {summary['mpc_solve_ms']['median']:.2f} ms, "
-            f"WBC {summary['wbc_solve_ms']['median']:.3f} ms (median), real-time factor "
+            f"MPC {_ms(summary['mpc_solve_ms']['median'])}, "
+            f"WBC {_ms(summary['wbc_solve_ms']['median'])} (median), real-time factor "
             f"{summary['real_time_factor']:.2f}"
         )
     name = "height_compare" if args.compare else f"height_{args.controller.replace('+', '_')}"
@@ -77,3 +77,7 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "summary.json", data)
     print(f"wrote {png} and {out / 'summary.json'}")
     return 0
+
+
+def _ms(value: float) -> str:
+    return f"{value:.3f} ms" if value == value else "n/a"
