@@ -389,13 +389,10 @@ def test_walking_wbc_inputs_solve_with_a_qp_per_stance_pattern(robot, walking_wb
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: Wbc keeps one warm-started ProxQP per QP size, and left and right single support have "
-    "the same size (21 x 6 x 14): at a left/right switch it warm-starts from the other leg's solution; "
-    "2 of 18 switches in this 3 s walk hit max_iter (1.5-2 ms) and fall back on unrelaxed torques",
-)
 def test_walking_wbc_never_fails_at_stance_switches(robot, walking_wbc_calls) -> None:
+    """Regression: with one warm-started ProxQP per QP size, a left/right single-support switch
+    (same size, 21 x 6 x 14) warm-started from the other leg's solution, and 2 of the 18 switches
+    of this walk hit max_iter (1.5-2 ms) and fell back on unrelaxed torques (fixed in b6a2372)."""
     wbc = Wbc(robot)  # as in LocomotionController: one Wbc for the whole walk
     failed = [i for i, c in enumerate(walking_wbc_calls) if not wbc.solve(*c).ok]
     assert failed == [], f"failed ticks {failed}, stance switches {_stance_switches(walking_wbc_calls)}"
