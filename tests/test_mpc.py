@@ -442,8 +442,8 @@ def _equilibrium() -> tuple[np.ndarray, Horizon]:
 def test_failure_after_a_good_solve_keeps_the_last_plan_shifted() -> None:
     """A NaN state (a broken estimate) after a good solve: ok=False and the last plan, shifted.
 
-    max_iter = 5 keeps this cheap: on NaN data every ProxQP iteration costs ~13 ms (see
-    test_non_finite_input_is_rejected_before_the_solver).
+    The state is now rejected before the solver (status "non-finite state"); max_iter = 5 keeps the
+    test cheap should it ever reach ProxQP again, where every iteration on NaN data costs ~13 ms.
     """
     x0, hz = _equilibrium()
     mpc = Mpc(MpcConfig(max_iter=5))
@@ -493,7 +493,7 @@ def test_non_finite_input_is_rejected_before_the_solver() -> None:
         rejected = True
     elapsed_s = time.perf_counter() - t0
     assert rejected
-    assert elapsed_s < 0.02, f"{elapsed_s:.3f} s"  # measured 0.14 s
+    assert elapsed_s < 0.02, f"{elapsed_s:.3f} s"  # 0.14 s before b6a2372 (10 ProxQP iterations on NaN)
 
 
 @pytest.mark.parametrize(
