@@ -18,8 +18,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "Plans the built-in course (six stepping stones of all three shapes, see 'afmpc terrain') "
             f"and walks it at {DEMO_SPEED_MPS:g} m/s with adaptive-frequency MPC + WBC tracking the plan: "
             "'afmpc walk --mode optimized --video' on the default course. Writes summary.json, walk.png, "
-            "velocity.png, plan.npz, plan.png, walk.mp4, log.npz and course.json. Exit status as "
-            "'afmpc walk': 0 when the robot crosses, 1 when it falls or misses a stone, 2 on bad input."
+            "velocity.png, plan.npz, plan.png, walk.mp4, log.npz and course.json. Exit status 0 once "
+            "the results are written, whether or not the robot crossed (the last line and "
+            "summary.json say which); 2 on bad input. 'afmpc walk' itself exits 1 on a failed run."
         ),
     )
     p.add_argument("-o", "--output", type=Path, default=Path("out"), metavar="DIR",
@@ -48,4 +49,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"demo: wrote to {out}/")
     for name in files:
         print(f"  {out / name}")
-    return status
+    verdict = "the robot crossed the course" if status == 0 else "the robot did NOT cross the course"
+    print(f"demo: {verdict} (see {out / 'summary.json'})")
+    # A demo that ran to the end is not an error for 'make demo', whatever the robot did.
+    return 0
