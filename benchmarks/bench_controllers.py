@@ -1,0 +1,677 @@
+"""Controller timings: one MPC update (build, solve), one WBC update, and the closed loop's real-time factor.
+
+Run from the repository root:
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_controllers.py [--reps 1000] [--out out]
+
+What is timed:
+
+* MPC: ``Mpc.solve`` (its own ``build_ms`` and ``solve_ms``, and the wall time of the whole call) on
+  three sequences of horizons, each solved in order by one ``Mpc`` (warm-started as in the loop):
+  the horizons the controller really solved while walking on flat ground with a step period that
+  changes every step (replayed until ``--reps`` solves), ``--reps`` synthetic walking horizons (single
+  support, step dt drawn in [0.02, 0.05] s and different at every step, a step boundary inside every
+  horizon), and the double-support horizons of the height-tracking run. ``Mpc.build`` alone as well.
+* WBC: ``Wbc.solve`` on the (state, stance, MPC input, target) of every tick of the walking run,
+  replayed in order by a fresh ``Wbc`` until ``--reps`` updates; wall time of the call, and its own
+  ``total_ms`` / ``solve_ms`` (the ProxQP part).
+* Closed loop: 3 s of height tracking (``HeightReference``, 5 cm at 1 Hz, double stance) and 3 s of
+  flat walking (``VelocityReference``, 1.0 m/s after a 0.2 s settle and a 1 s ramp), real-time
+  factor = simulated time / wall time, and the per-tick split between the controller and MuJoCo.
+* Where the time goes: a staged copy of ``Wbc.solve`` (same operations, a clock between stages,
+  checked to give the same torques) on the recorded inputs, parts of ``Mpc.build`` timed alone, and
+  cProfile over the WBC and MPC replays (own time per update of the top functions).
+
+Prints Markdown (the body of the ``## Controller timings`` section of BENCHMARKS.md) and, with
+``--out``, writes every number to ``bench_controllers.json`` there.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only cost; before numpy
+
+import argparse
+import cProfile
+import json
+import platform
+import pstats
+import subprocess
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from afmpc.controller import ControllerConfig, LocomotionController
+from afmpc.dynamics import discrete_horizon_matrices
+from afmpc.gait import GaitSchedule
+from afmpc.model import RobotModel
+from afmpc.mpc import Horizon, Mpc
+from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
+from afmpc.sim import Simulator
+from afmpc.terrain import Stone, Terrain
+from afmpc.wbc import Wbc
+
+SEED = 7
+SETTLE_S = 0.2
+WALK_SPEED_MPS = 1.0
+WALK_DT_CYCLE_S = (0.03, 0.035, 0.025, 0.04)  # the step period changes every step
+SIM_S = 3.0
+_LOWER = np.tril_indices(16, -1)
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def stats(ms: list[float] | np.ndarray) -> dict[str, float]:
+    a = np.asarray(ms, float)
+    return {
+        "n": int(a.size),
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "mean": float(a.mean()),
+        "max": float(a.max()),
+    }
+
+
+def flat(length_m: float = 20.0) -> Terrain:
+    return Terrain(
+        (
+            Stone(x=length_m / 2, top=0.0, size_x=length_m + 0.4, size_y=1.0, shape="flat"),
+            Stone(x=length_m + 1.0, top=0.0, size_x=1.0, size_y=0.6, shape="flat"),
+        )
+    )
+
+
+def _snapshot(value):
+    """A deep-enough copy of one call argument (arrays, targets, dicts of arrays)."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):
+        return {k: _snapshot(v) for k, v in value.items()}
+    if hasattr(value, "__dataclass_fields__"):
+        return replace(value, **{f: _snapshot(getattr(value, f)) for f in value.__dataclass_fields__})
+    return value
+
+
+class Recorder:
+    """Wraps a controller's Mpc.solve and Wbc.solve to keep copies of every call's arguments."""
+
+    def __init__(self, ctl: LocomotionController) -> None:
+        self.mpc_calls: list[tuple[np.ndarray, Horizon]] = []
+        self.wbc_calls: list[tuple] = []
+        mpc_solve, wbc_solve = ctl.mpc.solve, ctl.wbc.solve
+
+        def rec_mpc(x0, horizon):
+            self.mpc_calls.append((np.array(x0), _snapshot(horizon)))
+            return mpc_solve(x0, horizon)
+
+        def rec_wbc(*args, **kwargs):  # (q, v, contact, u, target, ...) as the controller calls it
+            self.wbc_calls.append((_snapshot(args), _snapshot(kwargs)))
+            return wbc_solve(*args, **kwargs)
+
+        ctl.mpc.solve, ctl.wbc.solve = rec_mpc, rec_wbc
+
+
+def height_run(robot: RobotModel):
+    sim = Simulator(flat(), robot)
+    st = sim.state()
+    ref = HeightReference(
+        p0=st.x[3:6].copy(),
+        feet=robot.foot_positions(st.q_pin),
+        amplitude_m=0.05,
+        frequency_hz=1.0,
+        start_s=0.5,
+    )
+    ctl = LocomotionController(robot, GaitSchedule.standing(SIM_S + 1.0), ref, ControllerConfig())
+    return sim, ctl, ref
+
+
+def walk_run(robot: RobotModel):
+    sim = Simulator(flat(), robot)
+    st = sim.state()
+    n_steps = int(SIM_S / (5 * min(WALK_DT_CYCLE_S))) + 10
+    dts = [WALK_DT_CYCLE_S[i % len(WALK_DT_CYCLE_S)] for i in range(n_steps)]
+    sched = GaitSchedule.walking(dts, settle_s=SETTLE_S)
+    profile = SpeedProfile(WALK_SPEED_MPS, start_s=SETTLE_S, ramp_s=1.0)
+    ref = VelocityReference(robot, sched, profile, st.x[3:6])
+    ctl = LocomotionController(robot, sched, ref, ControllerConfig())
+    return sim, ctl, ref
+
+
+def closed_loop(make, robot: RobotModel, record: bool = False) -> dict:
+    """Run SIM_S seconds; real-time factor and per-tick times. ``record``: keep the calls instead."""
+    sim, ctl, _ = make(robot)
+    rec = Recorder(ctl) if record else None
+    n = round(SIM_S / sim.config.control_dt_s)
+    ctl_ms, sim_ms, mpc_tick_ms = np.empty(n), np.empty(n), []
+    fell = None
+    t_start = time.perf_counter()
+    for i in range(n):
+        t0 = time.perf_counter()
+        st = sim.state()
+        tau, info = ctl.step(st)
+        t1 = time.perf_counter()
+        sim.step(tau)
+        t2 = time.perf_counter()
+        ctl_ms[i], sim_ms[i] = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+        if info.mpc_solved:
+            mpc_tick_ms.append(ctl_ms[i])
+        reason = sim.fall_reason()
+        if reason:
+            fell = reason
+            break
+    wall = time.perf_counter() - t_start
+    st = sim.state()
+    k = i + 1
+    out = {
+        "simulated_s": st.t,
+        "wall_s": wall,
+        "real_time_factor": st.t / wall,
+        "fell": fell,
+        "controller_tick_ms": stats(ctl_ms[:k]),
+        "mujoco_tick_ms": stats(sim_ms[:k]),
+        "mpc_ticks_ms": stats(mpc_tick_ms),
+        "ticks_over_1ms": int(np.sum(ctl_ms[:k] + sim_ms[:k] > 1.0)),
+        "mpc_failures": ctl.mpc_failures,
+        "wbc_failures": ctl.wbc_failures,
+        "final_x": st.x.tolist(),
+    }
+    return (out, rec) if record else out
+
+
+def synthetic_walk_horizons(n: int, seed: int) -> list[tuple[np.ndarray, Horizon]]:
+    """n consecutive walking horizons: single support, a new dt every step, 1 m/s forward."""
+    rng = np.random.default_rng(seed)
+    n_steps = n // 5 + 4
+    dts = [float(rng.uniform(0.02, 0.05))]
+    while len(dts) < n_steps:
+        d = float(rng.uniform(0.02, 0.05))
+        if abs(d - dts[-1]) >= 0.005:
+            dts.append(d)
+    sched = GaitSchedule.walking(dts)
+    out = []
+    v = 1.0
+    for i0 in range(n):
+        dt, contact, t0 = sched.horizon(i0, 10)
+        t_now = t0[0]
+        x0 = np.zeros(12)
+        x0[0:3] = rng.normal(0.0, 0.02, 3)
+        x0[3:6] = [v * t_now + rng.normal(0, 0.01), rng.normal(0, 0.01), 0.55 + rng.normal(0, 0.005)]
+        x0[6:9] = rng.normal(0.0, 0.1, 3)
+        x0[9:12] = [v + rng.normal(0, 0.05), rng.normal(0, 0.05), rng.normal(0, 0.05)]
+        t_end = t0 + dt
+        x_ref = np.zeros((10, 12))
+        x_ref[:, 3] = v * t_end
+        x_ref[:, 5] = 0.55
+        x_ref[:, 9] = v
+        p_feet = np.empty((10, 2, 3))
+        for k in range(10):  # stance foot under its hip at the middle of its step
+            phase = sched.phase_at(t0[k] + 1e-9)
+            t_mid = phase.t_step_start_s + 0.5 * phase.step.duration_s
+            for foot in range(2):
+                p_feet[k, foot] = [v * t_mid, 0.09 if foot == 0 else -0.09, 0.0]
+        out.append((x0, Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref)))
+    return out
+
+
+def replay_mpc(calls, reps: int) -> dict:
+    mpc = Mpc()
+    build, solve, total, iters = [], [], [], []
+    fails = 0
+    for i in range(reps):
+        x0, hz = calls[i % len(calls)]
+        t0 = time.perf_counter()
+        sol = mpc.solve(x0, hz)
+        total.append(1e3 * (time.perf_counter() - t0))
+        build.append(sol.build_ms)
+        solve.append(sol.solve_ms)
+        iters.append(sol.iterations)
+        fails += not sol.ok
+    build_only = []
+    for i in range(reps):
+        x0, hz = calls[i % len(calls)]
+        t0 = time.perf_counter()
+        mpc.build(x0, hz)
+        build_only.append(1e3 * (time.perf_counter() - t0))
+    return {
+        "n_z": sorted({int(hz.contact.sum()) * 5 for _, hz in calls}),
+        "build_ms": stats(build),
+        "solve_ms": stats(solve),
+        "update_ms": stats(total),
+        "build_only_ms": stats(build_only),
+        "iterations": stats(iters),
+        "failures": fails,
+    }
+
+
+def replay_wbc(robot: RobotModel, calls, reps: int) -> dict:
+    wbc = Wbc(robot)
+    wall, total, qp, single = [], [], [], []
+    fails = 0
+    for i in range(reps):
+        args, kwargs = calls[i % len(calls)]
+        contact = args[2]
+        t0 = time.perf_counter()
+        res = wbc.solve(*args, **kwargs)
+        wall.append(1e3 * (time.perf_counter() - t0))
+        total.append(getattr(res, "total_ms", np.nan))
+        qp.append(res.solve_ms)
+        single.append(int(contact.sum()) == 1)
+        fails += not res.ok
+    wall_a, single_a = np.array(wall), np.array(single)
+    return {
+        "update_ms": stats(wall),
+        "update_single_support_ms": stats(wall_a[single_a]) if single_a.any() else None,
+        "update_double_support_ms": stats(wall_a[~single_a]) if (~single_a).any() else None,
+        "total_ms_reported": stats(total),
+        "qp_solve_ms": stats(qp),
+        "failures": fails,
+    }
+
+
+def profile(fn, n_updates: int, top: int = 12) -> list[dict]:
+    """cProfile of fn(): the ``top`` functions by own time, per update [us] (cProfile adds overhead
+    to every Python-level call, so the Python parts look somewhat bigger than they are)."""
+    pr = cProfile.Profile()
+    pr.enable()
+    fn()
+    pr.disable()
+    st = pstats.Stats(pr)
+    rows = []
+    for (file, line, name), (_, ncalls, tottime, cumtime, _) in st.stats.items():
+        label = name if file == "~" else f"{Path(file).name}:{line}({name})"
+        rows.append(
+            {
+                "function": label,
+                "calls_per_update": ncalls / n_updates,
+                "own_us_per_update": 1e6 * tottime / n_updates,
+                "cum_us_per_update": 1e6 * cumtime / n_updates,
+            }
+        )
+    rows.sort(key=lambda x: -x["own_us_per_update"])
+    total = sum(x["own_us_per_update"] for x in rows)
+    for x in rows:
+        x["share"] = x["own_us_per_update"] / total
+    return rows[:top]
+
+
+def mpc_build_pieces(calls, reps: int) -> dict:
+    """Parts of ``Mpc.build`` timed alone on the recorded horizons (medians [us]): the per-step
+    discretization, the stance-input index vector (``foot_input_index`` per stance foot and step, as
+    build does it), the constraint matrix (``np.kron``), against the whole build."""
+    from afmpc.dynamics import NU, foot_input_index
+
+    mpc = Mpc()
+    cfg = mpc.config
+    rows = cfg.limits.rows()
+    t: dict[str, list[float]] = {
+        k: []
+        for k in ("discrete_horizon_matrices", "stance index vector", "kron constraint matrix", "whole build")
+    }
+    for i in range(reps):
+        x0, hz = calls[i % len(calls)]
+        x_lin = np.vstack([x0[None], hz.x_ref[:-1]])
+        c = time.perf_counter
+        a = c()
+        discrete_horizon_matrices(x_lin[:, 2], x_lin[:, 3:6], hz.p_feet, hz.dt, cfg.srb)
+        b = c()
+        idx = np.concatenate(
+            [k * NU + foot_input_index(n) for k in range(len(hz.dt)) for n in range(2) if hz.contact[k, n]]
+        )
+        d = c()
+        np.kron(np.eye(idx.size // 5), rows)
+        e = c()
+        mpc.build(x0, hz)
+        f = c()
+        for k, dt in zip(t, (b - a, d - b, e - d, f - e), strict=True):
+            t[k].append(dt)
+    return {k: 1e6 * float(np.median(v)) for k, v in t.items()}
+
+
+class StagedWbc:
+    """The WBC's update (afmpc.wbc, no swing task) re-written stage by stage with a clock between
+    stages, to say where its time goes without a profiler's overhead. ``run`` checks that the
+    torques equal those of ``Wbc.solve`` on the same input, so the stages time the same work."""
+
+    STAGES = (
+        "pinocchio computeAllTerms + frames",
+        "M symmetrize + inv(M)",
+        "contact Jacobians (2 frames + L)",
+        "task PD (eq. 11)",
+        "projections (2 dc pseudo-inverses)",
+        "contact rows of the CoP ranges (block_diag)",
+        "QP data (rhs, A_eq, C, l, u)",
+        "ProxQP update",
+        "ProxQP solve",
+        "eq. 14 + result",
+    )
+
+    def __init__(self, robot: RobotModel) -> None:
+        from afmpc.dynamics import foot_input_index
+        from afmpc.model import N_LEG
+
+        self.robot = robot
+        self.wbc = Wbc(robot)
+        cfg = self.wbc.config
+        self.cfg = cfg
+        rows = cfg.limits.rows()
+        lo, hi = cfg.limits.bounds()
+        self.layout = {}
+        for stance in ((0,), (1,), (0, 1)):
+            u_idx = np.concatenate([foot_input_index(n) for n in stance])
+            joints = np.concatenate([6 + N_LEG * n + np.arange(N_LEG) for n in stance])
+            w = np.r_[np.full(6, cfg.w_qdd_base), np.full(10, cfg.w_qdd_joint), np.full(u_idx.size, cfg.w_du)]
+            C_u = np.kron(np.eye(len(stance)), rows)
+            self.layout[stance] = (
+                u_idx,
+                joints,
+                np.diag(2.0 * w),
+                C_u,
+                np.tile(lo, len(stance)),
+                np.tile(hi, len(stance)),
+                robot.tau_max[joints - 6],
+            )
+        self.qp = {}
+        self.times = {k: [] for k in self.STAGES}
+
+    def supports(self, args: tuple, kwargs: dict) -> bool:
+        """Replicated: (q, v, contact, u, target[, swing_acc, cop]), a stance foot, no swing task."""
+        swing = args[5] if len(args) > 5 else kwargs.get("swing_acc")
+        in_flight = not np.any(args[2])  # no stance foot: nothing to replicate
+        return not swing and not in_flight and len(args) <= 7 and set(kwargs) <= {"swing_acc", "cop"}
+
+    def run(self, q, v, contact, u, target, swing_acc=None, cop=None) -> None:
+        from scipy.linalg import block_diag
+
+        robot, cfg, T = self.robot, self.cfg, self.times
+        pm, pd = robot.pin_model, robot.pin_data
+        clock = time.perf_counter
+        t0 = clock()
+        pin.computeAllTerms(pm, pd, q, v)
+        pin.updateFramePlacements(pm, pd)
+        t1 = clock()
+        M = pd.M
+        M[_LOWER] = M.T[_LOWER]  # as the WBC: crba fills the upper triangle
+        h = pd.nle
+        M_inv = np.linalg.inv(M)
+        t2 = clock()
+        R, p = pd.oMi[1].rotation, pd.oMi[1].translation
+        stance = tuple(n for n in range(2) if contact[n])
+        u_idx, joints, H, C_u, lo_u, hi_u, tau_max = self.layout[stance]
+        Jc = robot.contact_jacobians(q, float(np.arctan2(R[1, 0], R[0, 0])), update=False)[list(stance)]
+        Jc = Jc.reshape(-1, 16)
+        t3 = clock()
+        v_lin, omega = R @ v[0:3], R @ v[3:6]
+        acc_des = self.wbc.task_acceleration(R, p, v_lin, omega, target)
+        w, vb = v[3:6], v[0:3]
+        bias = np.zeros(6)
+        bias[:3] = R @ np.array(
+            [w[1] * vb[2] - w[2] * vb[1], w[2] * vb[0] - w[0] * vb[2], w[0] * vb[1] - w[1] * vb[0]]
+        )
+        t4 = clock()
+        JMi = Jc @ M_inv
+        L = JMi @ Jc.T
+        L.flat[:: L.shape[0] + 1] += cfg.damping
+        N = np.eye(16)
+        N -= np.linalg.solve(L, JMi).T @ Jc
+        Jb = np.zeros((6, 16))
+        Jb[0:3, 0:3] = R
+        Jb[3:6, 3:6] = R
+        JbN = Jb @ N
+        JMi = JbN @ M_inv
+        L = JMi @ JbN.T
+        L.flat[:: L.shape[0] + 1] += cfg.damping
+        qdd_cmd = np.linalg.solve(L, JMi).T @ (acc_des - bias)
+        t5 = clock()
+        if cop is not None:
+            C_u = block_diag(*[cfg.limits.rows(tuple(cop[f])) for f in stance])
+        t5b = clock()
+        u_st = u[u_idx]
+        rhs = M @ qdd_cmd + h - Jc.T @ u_st
+        A_eq = np.hstack([M[:6], -Jc[:, :6].T])
+        b_eq = -rhs[:6]
+        n, m_u = H.shape[0], C_u.shape[0]
+        C = np.zeros((m_u + joints.size, n))
+        C[:m_u, 16:] = C_u
+        C[m_u:, :16] = M[joints]
+        C[m_u:, 16:] = -Jc[:, joints].T
+        Cu_u = C_u @ u_st
+        lo = np.concatenate([lo_u - Cu_u, -tau_max - rhs[joints]])
+        hi = np.concatenate([hi_u - Cu_u, tau_max - rhs[joints]])
+        t6 = clock()
+        qp = self.qp.get(stance)
+        if qp is None:
+            qp = proxsuite.proxqp.dense.QP(n, 6, C.shape[0])
+            qp.settings.eps_abs, qp.settings.eps_rel = cfg.eps_abs, 0.0
+            qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-9
+            qp.settings.max_iter, qp.settings.verbose = cfg.max_iter, False
+            qp.init(H, np.zeros(n), A_eq, b_eq, C, lo, hi)
+            self.qp[stance] = qp
+        else:
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.update(A=A_eq, b=b_eq, C=C, l=lo, u=hi)
+        t7 = clock()
+        qp.solve()
+        t8 = clock()
+        z = np.array(qp.results.x)
+        tau = (rhs + M @ z[:16] - Jc.T @ z[16:])[6:]
+        t9 = clock()
+        for k, (a, b) in zip(
+            self.STAGES,
+            (
+                (t0, t1),
+                (t1, t2),
+                (t2, t3),
+                (t3, t4),
+                (t4, t5),
+                (t5, t5b),
+                (t5b, t6),
+                (t6, t7),
+                (t7, t8),
+                (t8, t9),
+            ),
+            strict=True,
+        ):
+            T[k].append(b - a)
+        self.last_tau = tau
+
+
+def wbc_stages(robot: RobotModel, calls, reps: int) -> dict:
+    """Median and p99 [us] of each WBC stage over ``reps`` recorded updates; whole update for scale."""
+    staged = StagedWbc(robot)
+    wbc = Wbc(robot)
+    whole = []
+    worst = 0.0
+    calls = [c for c in calls if staged.supports(*c)]
+    if not calls:
+        return {}
+    for i in range(reps):
+        args, kwargs = calls[i % len(calls)]
+        staged.run(*args, **kwargs)
+        t0 = time.perf_counter()
+        res = wbc.solve(*args, **kwargs)
+        whole.append(time.perf_counter() - t0)
+        if res.ok:
+            worst = max(worst, float(np.abs(res.tau - staged.last_tau).max()))
+    out = {
+        k: {"median_us": 1e6 * float(np.median(v)), "p99_us": 1e6 * float(np.percentile(v, 99))}
+        for k, v in staged.times.items()
+    }
+    out["sum of the stage medians"] = {
+        "median_us": sum(x["median_us"] for x in out.values()),
+        "p99_us": np.nan,
+    }
+    out["Wbc.solve (for comparison)"] = {
+        "median_us": 1e6 * float(np.median(whole)),
+        "p99_us": 1e6 * float(np.percentile(whole, 99)),
+    }
+    out["max |tau - tau_staged| [N m]"] = {
+        "median_us": worst,
+        "p99_us": np.nan,
+    }
+    return out
+
+
+def machine() -> dict[str, str]:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    date = subprocess.run(["date"], capture_output=True, text=True).stdout.strip()
+    import mujoco
+
+    return {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "proxsuite": proxsuite.__version__,
+        "pinocchio": pin.__version__,
+        "mujoco": mujoco.__version__,
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", ""),
+        "date": date,
+        "load_average": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+    }
+
+
+# ---------------------------------------------------------------------------------------- report
+def _row(name: str, s: dict | None) -> str:
+    if not s:
+        return f"| {name} | – | – | – | – |"
+    return f"| {name} | {s['median']:.3f} | {s['p99']:.3f} | {s['max']:.3f} | {s['n']} |"
+
+
+def markdown(r: dict) -> str:
+    m = r["machine"]
+    w, s, st = r["mpc_walk_recorded"], r["mpc_walk_synthetic"], r["mpc_stand_recorded"]
+    wb = r["wbc"]
+    lines = [
+        f"Command: `OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_controllers.py` "
+        f"(--reps {r['reps']}). Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
+        f"NumPy {m['numpy']}, ProxQP {m['proxsuite']}, Pinocchio {m['pinocchio']}, MuJoCo {m['mujoco']}, "
+        f"OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. Date: {m['date']} "
+        f"(load average at the end {m['load_average']}).",
+        "",
+        "| update [ms] | median | p99 | max | n |",
+        "|---|---|---|---|---|",
+        _row(f"MPC walking, recorded (n_z {w['n_z']}): whole solve()", w["update_ms"]),
+        _row("  of which build", w["build_ms"]),
+        _row("  of which ProxQP solve", w["solve_ms"]),
+        _row(f"MPC walking, synthetic dt in [0.02, 0.05] (n_z {s['n_z']}): whole solve()", s["update_ms"]),
+        _row("  of which build", s["build_ms"]),
+        _row("  of which ProxQP solve", s["solve_ms"]),
+        _row(f"MPC double support, height run (n_z {st['n_z']}): whole solve()", st["update_ms"]),
+        _row("  of which build", st["build_ms"]),
+        _row("  of which ProxQP solve", st["solve_ms"]),
+        _row("WBC walking, recorded: whole solve()", wb["update_ms"]),
+        _row("  single support ticks", wb["update_single_support_ms"]),
+        _row("  double support ticks", wb["update_double_support_ms"]),
+        _row("  of which ProxQP (solve_ms)", wb["qp_solve_ms"]),
+        "",
+        f"MPC iterations (ProxQP inner, median / max): walking recorded "
+        f"{w['iterations']['median']:.0f} / {w['iterations']['max']:.0f}, synthetic "
+        f"{s['iterations']['median']:.0f} / {s['iterations']['max']:.0f}, double support "
+        f"{st['iterations']['median']:.0f} / {st['iterations']['max']:.0f}; failures "
+        f"{w['failures']} / {s['failures']} / {st['failures']}; WBC failures {wb['failures']}.",
+        "",
+        "| closed loop (3 s simulated) | real-time factor | controller tick median / p99 [ms] | "
+        "MPC ticks median [ms] | MuJoCo tick median [ms] | ticks > 1 ms | failures MPC / WBC |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, key in (("height tracking 5 cm, 1 Hz", "loop_height"), ("flat walking 1.0 m/s", "loop_walk")):
+        c = r[key]
+        lines.append(
+            f"| {name}{' (fell: ' + c['fell'] + ')' if c['fell'] else ''} | {c['real_time_factor']:.2f} | "
+            f"{c['controller_tick_ms']['median']:.3f} / {c['controller_tick_ms']['p99']:.3f} | "
+            f"{c['mpc_ticks_ms']['median']:.3f} | {c['mujoco_tick_ms']['median']:.3f} | "
+            f"{c['ticks_over_1ms']} of {c['controller_tick_ms']['n']} | "
+            f"{c['mpc_failures']} / {c['wbc_failures']} |"
+        )
+    lines += [
+        "",
+        "WBC stages (a staged replica of Wbc.solve, same torques) on the recorded walking inputs [us]:",
+        "",
+        "| stage | median | p99 |",
+        "|---|---|---|",
+    ]
+    for k, v in r["wbc_stages"].items():
+        if k.startswith("max |tau"):
+            lines.append(f"| {k} | {v['median_us']:.1e} | |")
+        else:
+            p99 = "" if np.isnan(v["p99_us"]) else f"{v['p99_us']:.1f}"
+            lines.append(f"| {k} | {v['median_us']:.1f} | {p99} |")
+    lines += [
+        "",
+        "MPC build, parts timed alone on the recorded walking horizons (medians [us]): "
+        + ", ".join(f"{k} {v:.1f}" for k, v in r["mpc_build_pieces"].items())
+        + ".",
+    ]
+    for title, key in (("WBC", "wbc_profile"), ("MPC", "mpc_profile")):
+        lines += [
+            "",
+            f"cProfile of the {title} replay, top functions by own time [us per update]:",
+            "",
+            "| function | calls / update | own | cumulative | share of all own time |",
+            "|---|---|---|---|---|",
+        ]
+        for x in r[key]:
+            lines.append(
+                f"| `{x['function']}` | {x['calls_per_update']:.1f} | {x['own_us_per_update']:.1f} | "
+                f"{x['cum_us_per_update']:.1f} | {100 * x['share']:.0f} % |"
+            )
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reps", type=int, default=1000, help="updates per micro-benchmark (default 1000)")
+    ap.add_argument("--out", type=Path, default=None, help="folder for bench_controllers.json")
+    args = ap.parse_args()
+    if args.reps < 10:
+        ap.error("--reps must be >= 10")
+    robot = RobotModel()
+
+    r: dict = {"reps": args.reps}
+    # Closed loops first (timed, no recording), then the same runs recorded for the replays.
+    r["loop_height"] = closed_loop(height_run, robot)
+    r["loop_walk"] = closed_loop(walk_run, robot)
+    _, rec_walk = closed_loop(walk_run, robot, record=True)
+    _, rec_height = closed_loop(height_run, robot, record=True)
+
+    r["mpc_walk_recorded"] = replay_mpc(
+        [c for c in rec_walk.mpc_calls if not c[1].contact.all(axis=1).any()], args.reps
+    )
+    r["mpc_walk_synthetic"] = replay_mpc(synthetic_walk_horizons(args.reps, SEED), args.reps)
+    r["mpc_stand_recorded"] = replay_mpc(rec_height.mpc_calls, args.reps)
+    r["mpc_build_pieces"] = mpc_build_pieces(
+        [c for c in rec_walk.mpc_calls if not c[1].contact.all(axis=1).any()], args.reps
+    )
+    r["wbc"] = replay_wbc(robot, rec_walk.wbc_calls, max(args.reps, len(rec_walk.wbc_calls)))
+    r["wbc_stages"] = wbc_stages(robot, rec_walk.wbc_calls, args.reps)
+    wbc = Wbc(robot)
+    wcalls = rec_walk.wbc_calls
+    n_w = min(args.reps, len(wcalls))
+    r["wbc_profile"] = profile(lambda: [wbc.solve(*a, **kw) for a, kw in wcalls[:n_w]], n_w)
+    mpc = Mpc()
+    mcalls = [c for c in rec_walk.mpc_calls if not c[1].contact.all(axis=1).any()]
+    r["mpc_profile"] = profile(
+        lambda: [mpc.solve(*mcalls[i % len(mcalls)]) for i in range(args.reps)], args.reps
+    )
+    r["machine"] = machine()
+
+    print(markdown(r))
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench_controllers.json").write_text(json.dumps(r, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
