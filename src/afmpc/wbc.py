@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 import proxsuite
-from scipy.linalg import block_diag
 
 from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
@@ -30,6 +29,7 @@ from afmpc.mpc import ContactLimits
 
 NV = 16
 _LOWER = np.tril_indices(NV, -1)
+_ROW_COP_TOE, _ROW_COP_HEEL, _COL_FZ = 5, 6, 2  # in ContactLimits.rows
 _EPS_INFEASIBLE = 1e-9
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 N_BASE = 6
@@ -206,7 +206,8 @@ class Wbc:
         M = pd.M
         M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle
         h = pd.nle
-        M_inv = np.linalg.inv(M)
+        M_inv = pin.computeMinverse(pm, pd, q)
+        M_inv[_LOWER] = M_inv.T[_LOWER]  # Pinocchio fills the upper triangle
         R = pd.oMi[1].rotation
         p = pd.oMi[1].translation
         v_lin_b, omega_b = v[0:3], v[3:6]
@@ -249,7 +250,12 @@ class Wbc:
         b_eq = -rhs[:N_BASE]
         C_u = lay.C_u
         if cop is not None and stance:
-            C_u = block_diag(*[cfg.limits.rows(tuple(cop[f])) for f in stance])
+            # Only the two centre-of-pressure rows of each foot depend on its range (their F_z
+            # coefficients; see ContactLimits.rows): patch them in a copy of the cached block.
+            C_u = lay.C_u.copy()
+            for k, f in enumerate(stance):
+                C_u[9 * k + _ROW_COP_TOE, 5 * k + _COL_FZ] = -cop[f][1]
+                C_u[9 * k + _ROW_COP_HEEL, 5 * k + _COL_FZ] = cop[f][0]
         m_u = C_u.shape[0]
         C = np.zeros((m_u + lay.joints.size, n))
         C[:m_u, NV:] = C_u
