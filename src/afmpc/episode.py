@@ -421,10 +421,13 @@ def summarize_walk(terrain: Terrain, ep: Episode, options: WalkOptions, flat: bo
         else:
             avg, speed_window = float("nan"), None
     success = (not ep.fell) and (flat or (ep.reason == "reached the goal" and missed == 0))
+    reason = ep.reason
+    if not flat and reason == "reached the goal" and missed:
+        reason = f"reached the goal, but {missed} touchdown(s) missed a stone top"
     mpc_rate = 1.0 / log["step_dt"][log["step_dt"] > 0]
     return {
         "success": bool(success),
-        "reason": ep.reason,
+        "reason": reason,
         "mode": options.mode,
         "controller": options.controller.controller,
         "speed_cmd_mps": options.speed_mps,
