@@ -72,9 +72,9 @@ class SceneParams:
     """The two checker colours of the floor."""
     floor_checker_m: float = 0.5
     """Side of one floor checker square."""
-    track_distance_m: float = 2.5
+    track_distance_m: float = 1.6
     """Distance of the tracking camera from the trunk, on the robot's right (-y) side."""
-    track_height_m: float = 0.3
+    track_height_m: float = 0.1
     """Height of the tracking camera above the trunk."""
     side_margin_m: float = 0.4
     """The fixed side camera frames [start feet - margin, goal rear edge + margin] along x."""
