@@ -24,8 +24,15 @@ from afmpc.errors import AfmpcError
 COMMANDS = ("terrain", "render", "plan", "height", "walk", "compare", "demo")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block): ``afmpc walk: error: --speed must be ...``."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="afmpc",
         description=(
             "Adaptive-frequency MPC for a 10-joint biped walking over uneven stepping stones: "
@@ -33,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"afmpc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     for name in COMMANDS:
         try:
             module = importlib.import_module(f"afmpc.cli.{name}")
