@@ -13,8 +13,9 @@ Walking modes (the paper's three cases):
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -352,6 +353,16 @@ def run_walk(
     stop = None if flat else _goal_stop(course, options.success_margin_m)
     ep = simulate(sim, ctl, duration, stop=stop, on_tick=on_tick, progress=progress, desc=options.mode)
     summary = summarize_walk(course, ep, options, flat)
+    if plan is not None:
+        summary["footholds"] = foothold_errors(
+            planned_landings(plan), summary["touchdowns"], summary["duration_s"]
+        )
+        on_stones = [
+            abs(f["error_m"])
+            for f in summary["footholds"]
+            if f["error_m"] is not None and 0 < f["stone"] < len(course.stones) - 1
+        ]
+        summary["foothold_error_median_m"] = float(np.median(on_stones)) if on_stones else float("nan")
     return summary, ep, extra
 
 
@@ -458,6 +469,90 @@ def summarize_walk(terrain: Terrain, ep: Episode, options: WalkOptions, flat: bo
             for td, ok in zip(tds, on_top, strict=True)
         ],
     }
+
+
+# ---------------------------------------------------------------------------- foothold errors
+@dataclass(frozen=True)
+class Landing:
+    """Where and when a plan puts a swing foot down.
+
+    Attributes:
+        step: the plan step l whose swing ends here (foothold P_{l+1}).
+        foot: the landing foot (0 = L, 1 = R).
+        t_s: planned touchdown time [s] (the optimized mode's sim time runs with the plan's).
+        x_m: planned foothold along the course [m].
+        stone: stone index of the planned foothold.
+        window_s: a touchdown this close in time can be this landing [s].
+    """
+
+    step: int
+    foot: int
+    t_s: float
+    x_m: float
+    stone: int
+    window_s: float
+
+
+def planned_landings(plan) -> list[Landing]:
+    """Every swing landing of a :class:`afmpc.plan.Plan`, in step order."""
+    out = []
+    for step in plan.step_schedule():
+        out.append(
+            Landing(
+                step=step.index,
+                foot=1 - step.stance,
+                t_s=step.t_start + step.duration,
+                x_m=float(step.swing_target[0]),
+                stone=int(plan.step_stone[step.index + 1]),
+                # the same foot lands every two steps: half that is about one step either side
+                window_s=step.duration,
+            )
+        )
+    return out
+
+
+def foothold_errors(
+    landings: Sequence[Landing], touchdowns: Sequence[Mapping[str, Any]], end_s: float
+) -> list[dict[str, Any]]:
+    """Planned vs actual footholds, one entry per planned landing due before ``end_s``.
+
+    A landing is matched with the touchdown of the same foot nearest to its planned time within
+    its window (each touchdown at most once), so an extra touchdown (a bounce) or a skipped step
+    does not shift the later ones, as matching by order would. ``error_m`` is actual - planned
+    along x [m] (positive: the foot landed ahead); None when no touchdown matched. ``on_stone``:
+    the foot landed on top of the planned stone. ``touchdowns`` are the summary's (t, foot "L"/"R",
+    x, stone, on_stone).
+    """
+    used: set[int] = set()
+    out = []
+    for landing in landings:
+        if landing.t_s > end_s:
+            break
+        best, best_dt = None, landing.window_s
+        for i, td in enumerate(touchdowns):
+            if i in used or "LR".index(td["foot"]) != landing.foot:
+                continue
+            dt = abs(td["t"] - landing.t_s)
+            if dt <= best_dt:
+                best, best_dt = i, dt
+        entry = {
+            "step": landing.step,
+            "stone": landing.stone,
+            "planned_x": landing.x_m,
+            "actual_x": None,
+            "error_m": None,
+            "on_stone": False,
+        }
+        if best is not None:
+            used.add(best)
+            td = touchdowns[best]
+            entry.update(
+                actual_x=td["x"],
+                error_m=td["x"] - landing.x_m,
+                on_stone=bool(td["on_stone"] and td["stone"] == landing.stone),
+            )
+        out.append(entry)
+    return out
 
 
 def initial_qpos(sim: Simulator) -> np.ndarray:

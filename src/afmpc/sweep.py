@@ -37,7 +37,14 @@ import numpy as np
 
 from afmpc.controller import ControllerConfig
 from afmpc.dynamics import SrbParams
-from afmpc.episode import MODES, WalkOptions, run_walk
+from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are part of this API)
+    MODES,
+    Landing,
+    WalkOptions,
+    foothold_errors,
+    planned_landings,
+    run_walk,
+)
 from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
 from afmpc.mpc import MpcConfig
 from afmpc.terrain import Terrain, generate_course
@@ -48,9 +55,21 @@ WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THRE
 
 #: Summary fields a record copies from :func:`afmpc.episode.summarize_walk`.
 SUMMARY_FIELDS = (
-    "success", "reason", "distance_m", "duration_s", "avg_speed_mps", "steps", "missed_footholds",
-    "stones_reached", "stepping_stones", "mpc_solve_ms", "wbc_solve_ms", "mpc_rate_hz",
-    "mpc_failures", "wbc_failures", "real_time_factor",
+    "success",
+    "reason",
+    "distance_m",
+    "duration_s",
+    "avg_speed_mps",
+    "steps",
+    "missed_footholds",
+    "stones_reached",
+    "stepping_stones",
+    "mpc_solve_ms",
+    "wbc_solve_ms",
+    "mpc_rate_hz",
+    "mpc_failures",
+    "wbc_failures",
+    "real_time_factor",
 )
 
 
@@ -145,7 +164,10 @@ def walk_options(task: CourseTask) -> WalkOptions:
     if task.mpc_inertia is not None:
         mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(task.mpc_inertia)))
     return WalkOptions(
-        mode=task.mode, speed_mps=task.speed_mps, duration_s=task.duration_s, fixed_dt_s=task.fixed_dt_s,
+        mode=task.mode,
+        speed_mps=task.speed_mps,
+        duration_s=task.duration_s,
+        fixed_dt_s=task.fixed_dt_s,
         controller=ControllerConfig(controller=task.controller, mpc=mpc),
     )
 
@@ -166,8 +188,14 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
 def _failed(record: dict[str, Any], reason: str, stepping_stones: int | None) -> dict[str, Any]:
     """A run that never walked: the summary fields it cannot have are None."""
     record.update({name: None for name in SUMMARY_FIELDS})
-    record.update(success=False, reason=reason, steps=0, missed_footholds=0, stones_reached=0,
-                  stepping_stones=stepping_stones)
+    record.update(
+        success=False,
+        reason=reason,
+        steps=0,
+        missed_footholds=0,
+        stones_reached=0,
+        stepping_stones=stepping_stones,
+    )
     record.setdefault("plan", None)
     record["footholds"] = None
     return record
@@ -221,10 +249,7 @@ def _walk(task: CourseTask, record: dict[str, Any], progress: bool):
         reason = f"crashed: {type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"
         return _failed(record, reason, stepping), None
     record.update({name: summary[name] for name in SUMMARY_FIELDS})
-    record["footholds"] = None
-    if plan is not None:
-        landings = planned_landings(plan)
-        record["footholds"] = foothold_errors(landings, summary["touchdowns"], summary["duration_s"])
+    record["footholds"] = summary.get("footholds")  # the optimized mode's planned vs actual footholds
     return record, episode
 
 
@@ -234,86 +259,14 @@ def run_course(task: CourseTask) -> dict[str, Any]:
     return jsonable(record)
 
 
-# ---------------------------------------------------------------------------- foothold errors
-@dataclass(frozen=True)
-class Landing:
-    """Where and when a plan puts a swing foot down.
-
-    Attributes:
-        step: the plan step l whose swing ends here (foothold P_{l+1}).
-        foot: the landing foot (0 = L, 1 = R).
-        t_s: planned touchdown time [s] (the optimized mode's sim time runs with the plan's).
-        x_m: planned foothold along the course [m].
-        stone: stone index of the planned foothold.
-        window_s: a touchdown this close in time can be this landing [s].
-    """
-
-    step: int
-    foot: int
-    t_s: float
-    x_m: float
-    stone: int
-    window_s: float
-
-
-def planned_landings(plan) -> list[Landing]:
-    """Every swing landing of a :class:`afmpc.plan.Plan`, in step order."""
-    out = []
-    for step in plan.step_schedule():
-        out.append(
-            Landing(
-                step=step.index,
-                foot=1 - step.stance,
-                t_s=step.t_start + step.duration,
-                x_m=float(step.swing_target[0]),
-                stone=int(plan.step_stone[step.index + 1]),
-                # the same foot lands every two steps: half that is about one step either side
-                window_s=step.duration,
-            )
-        )
-    return out
-
-
-def foothold_errors(
-    landings: Sequence[Landing], touchdowns: Sequence[Mapping[str, Any]], end_s: float
-) -> list[dict[str, Any]]:
-    """Planned vs actual footholds, one entry per planned landing due before ``end_s``.
-
-    A landing is matched with the touchdown of the same foot nearest to its planned time within
-    its window (each touchdown at most once), so an extra touchdown (a bounce) or a skipped step
-    does not shift the later ones, as matching by order would. ``error_m`` is actual - planned
-    along x [m] (positive: the foot landed ahead); None when no touchdown matched. ``on_stone``:
-    the foot landed on top of the planned stone. ``touchdowns`` are the summary's (t, foot "L"/"R",
-    x, stone, on_stone).
-    """
-    used: set[int] = set()
-    out = []
-    for landing in landings:
-        if landing.t_s > end_s:
-            break
-        best, best_dt = None, landing.window_s
-        for i, td in enumerate(touchdowns):
-            if i in used or "LR".index(td["foot"]) != landing.foot:
-                continue
-            dt = abs(td["t"] - landing.t_s)
-            if dt <= best_dt:
-                best, best_dt = i, dt
-        entry = {"step": landing.step, "stone": landing.stone, "planned_x": landing.x_m,
-                 "actual_x": None, "error_m": None, "on_stone": False}
-        if best is not None:
-            used.add(best)
-            td = touchdowns[best]
-            entry.update(actual_x=td["x"], error_m=td["x"] - landing.x_m,
-                         on_stone=bool(td["on_stone"] and td["stone"] == landing.stone))
-        out.append(entry)
-    return out
-
-
 def stepping_errors(record: Mapping[str, Any]) -> list[float]:
     """A record's foothold errors [m] on stepping stones (platform footholds are free to slide)."""
     n = record.get("stepping_stones") or 0
-    return [f["error_m"] for f in record.get("footholds") or []
-            if f["error_m"] is not None and 1 <= f["stone"] <= n]
+    return [
+        f["error_m"]
+        for f in record.get("footholds") or []
+        if f["error_m"] is not None and 1 <= f["stone"] <= n
+    ]
 
 
 # ---------------------------------------------------------------------------- the sweep
@@ -515,13 +468,24 @@ def _fmt(value: float | None, spec: str, unit: str = "", scale: float = 1.0) -> 
 
 def markdown_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     """The summary as a Markdown table, one row per mode."""
-    header = ("mode", "success", "stones reached", "foothold error (median)", "avg speed (successes)",
-              "MPC rate", "MPC solve (median)", "WBC solve (median)", "real-time factor")
+    header = (
+        "mode",
+        "success",
+        "stones reached",
+        "foothold error (median)",
+        "avg speed (successes)",
+        "MPC rate",
+        "MPC solve (median)",
+        "WBC solve (median)",
+        "real-time factor",
+    )
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     for mode, s in summary.items():
         success = f"{s['successes']}/{s['courses']} ({_fmt(s['success_rate'], '.0f', ' %', 100)})"
-        stones = (f"{_fmt(s['stones_reached_fraction_mean'], '.0f', ' %', 100)} "
-                  f"({s['stones_reached_total']}/{s['stepping_stones_total']})")
+        stones = (
+            f"{_fmt(s['stones_reached_fraction_mean'], '.0f', ' %', 100)} "
+            f"({s['stones_reached_total']}/{s['stepping_stones_total']})"
+        )
         rate = s["mpc_rate_hz"]
         rate_txt = "–" if rate["min"] is None else f"{rate['min']:.0f}–{rate['max']:.0f} Hz"
         row = (
@@ -578,8 +542,9 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
     ax.set_title("Courses crossed without a miss", loc="left", fontsize=STYLE.title_font_pt)
 
     ax = axes[1]
-    fractions = [[100.0 * _fraction(r) for r in records if r["mode"] == m and r.get("stepping_stones")]
-                 for m in modes]
+    fractions = [
+        [100.0 * _fraction(r) for r in records if r["mode"] == m and r.get("stepping_stones")] for m in modes
+    ]
     if any(fractions):
         ax.boxplot([f if f else [np.nan] for f in fractions], positions=xs, widths=0.5)
         jitter = np.random.default_rng(0)  # fixed: the same records draw the same figure
@@ -599,11 +564,25 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
         ax.hist(errors, bins=_error_bins(errors), color=colors["optimized"], alpha=0.85)
         ax.axvline(0.0, color="k", lw=0.8)
         median = 1000.0 * summary["optimized"]["foothold_error_median_m"]
-        ax.text(0.02, 0.97, f"{len(errors)} touchdowns\nmedian |error| {median:.1f} mm",
-                transform=ax.transAxes, ha="left", va="top", fontsize=STYLE.legend_font_pt + 1)
+        ax.text(
+            0.02,
+            0.97,
+            f"{len(errors)} touchdowns\nmedian |error| {median:.1f} mm",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=STYLE.legend_font_pt + 1,
+        )
     else:
-        ax.text(0.5, 0.5, "no optimized footholds on stones", transform=ax.transAxes, ha="center",
-                va="center", color="0.4")
+        ax.text(
+            0.5,
+            0.5,
+            "no optimized footholds on stones",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="0.4",
+        )
     ax.set_title("Optimized: foothold error on stepping stones", loc="left", fontsize=STYLE.title_font_pt)
     ax.set_xlabel("actual - planned foothold x [mm]")
     ax.set_ylabel("touchdowns")

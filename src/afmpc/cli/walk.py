@@ -139,3 +139,7 @@ def _report(summary: dict, label: str, out: Path) -> None:
         f"real-time factor {summary['real_time_factor']:.2f}\n"
         f"  wrote {out}/summary.json, walk.png, velocity.png, log.npz"
     )
+    if "foothold_error_median_m" in summary:
+        err = summary["foothold_error_median_m"]
+        txt = f"{1e3 * err:.1f} mm" if err == err else "n/a"
+        print(f"  planned vs actual footholds on the stones: median |error| {txt}")
