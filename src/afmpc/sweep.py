@@ -524,7 +524,7 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    from afmpc.viz import STYLE, VizFileError
+    from afmpc.viz import STYLE, save_figure
 
     summary = summarize(records)
     modes = list(summary)
@@ -589,11 +589,4 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, alpha=0.35)
 
-    path = Path(path)
-    try:
-        fig.savefig(path, dpi=STYLE.dpi)
-    except OSError as exc:
-        raise VizFileError(f"cannot write figure {str(path)!r} ({exc.strerror or exc})") from exc
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path)

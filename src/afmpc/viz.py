@@ -199,6 +199,11 @@ def _finish(ax: Axes, title: str, twin: Axes | None = None) -> None:
     _legend(ax, lines)
 
 
+def save_figure(fig: Figure, path: str | Path) -> Path:
+    """Write a figure (closing it) and return its path; VizFileError when it cannot be written."""
+    return _save(fig, path)
+
+
 def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     try:

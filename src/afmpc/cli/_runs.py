@@ -13,6 +13,7 @@ from afmpc.controller import CONTROLLERS, ControllerConfig
 from afmpc.dynamics import SrbParams
 from afmpc.errors import AfmpcError
 from afmpc.mpc import MpcConfig
+from afmpc.sweep import jsonable
 
 
 def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc") -> None:
@@ -51,21 +52,6 @@ def out_dir(path: Path) -> Path:
     return path
 
 
-def _clean(value):
-    """JSON-safe: NaN/inf become null, numpy scalars and arrays become Python values."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def write_json(path: Path, data) -> Path:
-    path.write_text(json.dumps(_clean(data), indent=2) + "\n")
+    path.write_text(json.dumps(jsonable(data), indent=2) + "\n")
     return path
