@@ -18,9 +18,8 @@ What is timed:
 * Closed loop: 3 s of height tracking (``HeightReference``, 5 cm at 1 Hz, double stance) and 3 s of
   flat walking (``VelocityReference``, 1.0 m/s after a 0.2 s settle and a 1 s ramp), real-time
   factor = simulated time / wall time, and the per-tick split between the controller and MuJoCo.
-* Where the time goes: a staged copy of ``Wbc.solve`` (same operations, a clock between stages,
-  checked to give the same torques) on the recorded inputs, parts of ``Mpc.build`` timed alone, and
-  cProfile over the WBC and MPC replays (own time per update of the top functions).
+* Where the time goes: parts of ``Mpc.build`` timed alone, and cProfile over the WBC and MPC replays
+  (own time per update of the top functions).
 
 Prints Markdown (the body of the ``## Controller timings`` section of BENCHMARKS.md) and, with
 ``--out``, writes every number to ``bench_controllers.json`` there.
@@ -61,7 +60,6 @@ SETTLE_S = 0.2
 WALK_SPEED_MPS = 1.0
 WALK_DT_CYCLE_S = (0.03, 0.035, 0.025, 0.04)  # the step period changes every step
 SIM_S = 3.0
-_LOWER = np.tril_indices(16, -1)
 
 
 # ---------------------------------------------------------------------------------------- helpers
@@ -331,190 +329,6 @@ def mpc_build_pieces(calls, reps: int) -> dict:
     return {k: 1e6 * float(np.median(v)) for k, v in t.items()}
 
 
-class StagedWbc:
-    """The WBC's update (afmpc.wbc, no swing task) re-written stage by stage with a clock between
-    stages, to say where its time goes without a profiler's overhead. ``run`` checks that the
-    torques equal those of ``Wbc.solve`` on the same input, so the stages time the same work."""
-
-    STAGES = (
-        "pinocchio computeAllTerms + frames",
-        "M symmetrize + inv(M)",
-        "contact Jacobians (2 frames + L)",
-        "task PD (eq. 11)",
-        "projections (2 dc pseudo-inverses)",
-        "contact rows of the CoP ranges (block_diag)",
-        "QP data (rhs, A_eq, C, l, u)",
-        "ProxQP update",
-        "ProxQP solve",
-        "eq. 14 + result",
-    )
-
-    def __init__(self, robot: RobotModel) -> None:
-        from afmpc.dynamics import foot_input_index
-        from afmpc.model import N_LEG
-
-        self.robot = robot
-        self.wbc = Wbc(robot)
-        cfg = self.wbc.config
-        self.cfg = cfg
-        rows = cfg.limits.rows()
-        lo, hi = cfg.limits.bounds()
-        self.layout = {}
-        for stance in ((0,), (1,), (0, 1)):
-            u_idx = np.concatenate([foot_input_index(n) for n in stance])
-            joints = np.concatenate([6 + N_LEG * n + np.arange(N_LEG) for n in stance])
-            w = np.r_[np.full(6, cfg.w_qdd_base), np.full(10, cfg.w_qdd_joint), np.full(u_idx.size, cfg.w_du)]
-            C_u = np.kron(np.eye(len(stance)), rows)
-            self.layout[stance] = (
-                u_idx,
-                joints,
-                np.diag(2.0 * w),
-                C_u,
-                np.tile(lo, len(stance)),
-                np.tile(hi, len(stance)),
-                robot.tau_max[joints - 6],
-            )
-        self.qp = {}
-        self.times = {k: [] for k in self.STAGES}
-
-    def supports(self, args: tuple, kwargs: dict) -> bool:
-        """Replicated: (q, v, contact, u, target[, swing_acc, cop]), a stance foot, no swing task."""
-        swing = args[5] if len(args) > 5 else kwargs.get("swing_acc")
-        in_flight = not np.any(args[2])  # no stance foot: nothing to replicate
-        return not swing and not in_flight and len(args) <= 7 and set(kwargs) <= {"swing_acc", "cop"}
-
-    def run(self, q, v, contact, u, target, swing_acc=None, cop=None) -> None:
-        from scipy.linalg import block_diag
-
-        robot, cfg, T = self.robot, self.cfg, self.times
-        pm, pd = robot.pin_model, robot.pin_data
-        clock = time.perf_counter
-        t0 = clock()
-        pin.computeAllTerms(pm, pd, q, v)
-        pin.updateFramePlacements(pm, pd)
-        t1 = clock()
-        M = pd.M
-        M[_LOWER] = M.T[_LOWER]  # as the WBC: crba fills the upper triangle
-        h = pd.nle
-        M_inv = np.linalg.inv(M)
-        t2 = clock()
-        R, p = pd.oMi[1].rotation, pd.oMi[1].translation
-        stance = tuple(n for n in range(2) if contact[n])
-        u_idx, joints, H, C_u, lo_u, hi_u, tau_max = self.layout[stance]
-        Jc = robot.contact_jacobians(q, float(np.arctan2(R[1, 0], R[0, 0])), update=False)[list(stance)]
-        Jc = Jc.reshape(-1, 16)
-        t3 = clock()
-        v_lin, omega = R @ v[0:3], R @ v[3:6]
-        acc_des = self.wbc.task_acceleration(R, p, v_lin, omega, target)
-        w, vb = v[3:6], v[0:3]
-        bias = np.zeros(6)
-        bias[:3] = R @ np.array(
-            [w[1] * vb[2] - w[2] * vb[1], w[2] * vb[0] - w[0] * vb[2], w[0] * vb[1] - w[1] * vb[0]]
-        )
-        t4 = clock()
-        JMi = Jc @ M_inv
-        L = JMi @ Jc.T
-        L.flat[:: L.shape[0] + 1] += cfg.damping
-        N = np.eye(16)
-        N -= np.linalg.solve(L, JMi).T @ Jc
-        Jb = np.zeros((6, 16))
-        Jb[0:3, 0:3] = R
-        Jb[3:6, 3:6] = R
-        JbN = Jb @ N
-        JMi = JbN @ M_inv
-        L = JMi @ JbN.T
-        L.flat[:: L.shape[0] + 1] += cfg.damping
-        qdd_cmd = np.linalg.solve(L, JMi).T @ (acc_des - bias)
-        t5 = clock()
-        if cop is not None:
-            C_u = block_diag(*[cfg.limits.rows(tuple(cop[f])) for f in stance])
-        t5b = clock()
-        u_st = u[u_idx]
-        rhs = M @ qdd_cmd + h - Jc.T @ u_st
-        A_eq = np.hstack([M[:6], -Jc[:, :6].T])
-        b_eq = -rhs[:6]
-        n, m_u = H.shape[0], C_u.shape[0]
-        C = np.zeros((m_u + joints.size, n))
-        C[:m_u, 16:] = C_u
-        C[m_u:, :16] = M[joints]
-        C[m_u:, 16:] = -Jc[:, joints].T
-        Cu_u = C_u @ u_st
-        lo = np.concatenate([lo_u - Cu_u, -tau_max - rhs[joints]])
-        hi = np.concatenate([hi_u - Cu_u, tau_max - rhs[joints]])
-        t6 = clock()
-        qp = self.qp.get(stance)
-        if qp is None:
-            qp = proxsuite.proxqp.dense.QP(n, 6, C.shape[0])
-            qp.settings.eps_abs, qp.settings.eps_rel = cfg.eps_abs, 0.0
-            qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-9
-            qp.settings.max_iter, qp.settings.verbose = cfg.max_iter, False
-            qp.init(H, np.zeros(n), A_eq, b_eq, C, lo, hi)
-            self.qp[stance] = qp
-        else:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(A=A_eq, b=b_eq, C=C, l=lo, u=hi)
-        t7 = clock()
-        qp.solve()
-        t8 = clock()
-        z = np.array(qp.results.x)
-        tau = (rhs + M @ z[:16] - Jc.T @ z[16:])[6:]
-        t9 = clock()
-        for k, (a, b) in zip(
-            self.STAGES,
-            (
-                (t0, t1),
-                (t1, t2),
-                (t2, t3),
-                (t3, t4),
-                (t4, t5),
-                (t5, t5b),
-                (t5b, t6),
-                (t6, t7),
-                (t7, t8),
-                (t8, t9),
-            ),
-            strict=True,
-        ):
-            T[k].append(b - a)
-        self.last_tau = tau
-
-
-def wbc_stages(robot: RobotModel, calls, reps: int) -> dict:
-    """Median and p99 [us] of each WBC stage over ``reps`` recorded updates; whole update for scale."""
-    staged = StagedWbc(robot)
-    wbc = Wbc(robot)
-    whole = []
-    worst = 0.0
-    calls = [c for c in calls if staged.supports(*c)]
-    if not calls:
-        return {}
-    for i in range(reps):
-        args, kwargs = calls[i % len(calls)]
-        staged.run(*args, **kwargs)
-        t0 = time.perf_counter()
-        res = wbc.solve(*args, **kwargs)
-        whole.append(time.perf_counter() - t0)
-        if res.ok:
-            worst = max(worst, float(np.abs(res.tau - staged.last_tau).max()))
-    out = {
-        k: {"median_us": 1e6 * float(np.median(v)), "p99_us": 1e6 * float(np.percentile(v, 99))}
-        for k, v in staged.times.items()
-    }
-    out["sum of the stage medians"] = {
-        "median_us": sum(x["median_us"] for x in out.values()),
-        "p99_us": np.nan,
-    }
-    out["Wbc.solve (for comparison)"] = {
-        "median_us": 1e6 * float(np.median(whole)),
-        "p99_us": 1e6 * float(np.percentile(whole, 99)),
-    }
-    out["max |tau - tau_staged| [N m]"] = {
-        "median_us": worst,
-        "p99_us": np.nan,
-    }
-    return out
-
-
 def machine() -> dict[str, str]:
     cpu = "unknown"
     try:
@@ -596,19 +410,6 @@ def markdown(r: dict) -> str:
         )
     lines += [
         "",
-        "WBC stages (a staged replica of Wbc.solve, same torques) on the recorded walking inputs [us]:",
-        "",
-        "| stage | median | p99 |",
-        "|---|---|---|",
-    ]
-    for k, v in r["wbc_stages"].items():
-        if k.startswith("max |tau"):
-            lines.append(f"| {k} | {v['median_us']:.1e} | |")
-        else:
-            p99 = "" if np.isnan(v["p99_us"]) else f"{v['p99_us']:.1f}"
-            lines.append(f"| {k} | {v['median_us']:.1f} | {p99} |")
-    lines += [
-        "",
         "MPC build, parts timed alone on the recorded walking horizons (medians [us]): "
         + ", ".join(f"{k} {v:.1f}" for k, v in r["mpc_build_pieces"].items())
         + ".",
@@ -654,7 +455,6 @@ def main() -> int:
         [c for c in rec_walk.mpc_calls if not c[1].contact.all(axis=1).any()], args.reps
     )
     r["wbc"] = replay_wbc(robot, rec_walk.wbc_calls, max(args.reps, len(rec_walk.wbc_calls)))
-    r["wbc_stages"] = wbc_stages(robot, rec_walk.wbc_calls, args.reps)
     wbc = Wbc(robot)
     wcalls = rec_walk.wbc_calls
     n_w = min(args.reps, len(wcalls))

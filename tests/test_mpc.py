@@ -570,3 +570,30 @@ def test_horizon_length_and_empty_contact_raise() -> None:
     no_stance = Horizon(hz.dt, np.zeros((K, 2), bool), hz.p_feet, hz.x_ref)
     with pytest.raises(ConfigError, match="no stance foot"):
         Mpc().solve(x0, no_stance)
+
+
+def test_centre_of_pressure_ranges_enter_the_constraint_rows() -> None:
+    """Per-foot CoP ranges: the QP's rows equal ContactLimits.rows(range) stacked foot by foot."""
+    from scipy.linalg import block_diag
+
+    x0, hz = _equilibrium()
+    rng = np.random.default_rng(11)
+    contact = np.ones((K, 2), bool)
+    contact[:5, 1] = False
+    contact[5:, 0] = False
+    d_min = rng.uniform(-0.03, 0.0, (K, 2))
+    cop = np.stack([d_min, d_min + rng.uniform(0.01, 0.05, (K, 2))], axis=-1)
+    hz = Horizon(dt=hz.dt, contact=contact, p_feet=hz.p_feet, x_ref=hz.x_ref, cop=cop)
+    mpc = Mpc()
+    prob = mpc.build(x0, hz)
+    limits = mpc.config.limits
+    blocks = [limits.rows(tuple(cop[i, n])) for i in range(K) for n in range(2) if contact[i, n]]
+    expected = block_diag(*blocks)
+    np.testing.assert_array_equal(prob.C, expected)
+    sol = mpc.solve(x0, hz)
+    assert sol.ok
+    for i in range(K):
+        n = 0 if contact[i, 0] else 1
+        fz, my = sol.U[i, 3 * n + 2], sol.U[i, 6 + 2 * n]
+        # M_y = -d F_z with d the centre of pressure: d must lie in its range
+        assert -cop[i, n, 1] * fz - 1e-6 <= my <= -cop[i, n, 0] * fz + 1e-6

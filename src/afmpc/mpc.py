@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import proxsuite
-from scipy.linalg import block_diag
 
 from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
 from afmpc.errors import ConfigError, SolverError
@@ -24,6 +23,7 @@ from afmpc.errors import ConfigError, SolverError
 DEFAULT_Q = (850.0, 600.0, 250.0, 300.0, 300.0, 350.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 _INF = 1e20
 _EPS_INFEASIBLE = 1e-9
+_ROW_COP_TOE, _ROW_COP_HEEL, _COL_FZ = 5, 6, 2  # in ContactLimits.rows
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 
 
@@ -228,11 +228,31 @@ class Mpc:
     def __init__(self, config: MpcConfig | None = None) -> None:
         self.config = config if config is not None else MpcConfig()
         self._rows = self.config.limits.rows()
+        self._patterns: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._row_lo, self._row_hi = self.config.limits.bounds()
         q_aug = np.concatenate([self.config.q_weights, np.zeros(NX_AUG - NX)])
         self._q_bar = np.tile(q_aug, self.config.horizon)
         self._qp: proxsuite.proxqp.dense.QP | None = None
         self._last: MpcSolution | None = None
+
+    def _pattern(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Decision-variable indices and the constraint block of a contact pattern (cached: a
+        walking gait repeats a handful of patterns)."""
+        key = contact.tobytes()
+        cached = self._patterns.get(key)
+        if cached is None:
+            k = contact.shape[0]
+            feet = [(i, n) for i in range(k) for n in range(2) if contact[i, n]]
+            active = np.array([i * NU + j for i, n in feet for j in foot_input_index(n)], dtype=int)
+            n_feet = len(feet)
+            cached = (
+                active,
+                np.kron(np.eye(n_feet), self._rows),
+                np.tile(self._row_lo, n_feet),
+                np.tile(self._row_hi, n_feet),
+            )
+            self._patterns[key] = cached
+        return cached
 
     def build(self, x0: np.ndarray, horizon: Horizon) -> MpcProblem:
         """Condense the horizon into a QP (no solving)."""
@@ -258,23 +278,15 @@ class Mpc:
             Sx[rows] = prev_x
             Su[rows] = prev_u
         contact = np.asarray(horizon.contact, bool)
-        active = (
-            np.concatenate(
-                [i * NU + foot_input_index(n) for i in range(k) for n in range(2) if contact[i, n]]
-            ).astype(int)
-            if contact.any()
-            else np.zeros(0, int)
-        )
-        n_feet = int(contact.sum())
-        if horizon.cop is None:
-            C = np.kron(np.eye(n_feet), self._rows)
-        else:
-            blocks = [
-                cfg.limits.rows(tuple(horizon.cop[i, n])) for i in range(k) for n in range(2) if contact[i, n]
-            ]
-            C = block_diag(*blocks) if blocks else np.zeros((0, 0))
-        lo = np.tile(self._row_lo, n_feet)
-        hi = np.tile(self._row_hi, n_feet)
+        active, C, lo, hi = self._pattern(contact)
+        if horizon.cop is not None:
+            # Only the two centre-of-pressure rows of each stance foot depend on its range (their
+            # F_z coefficients, see ContactLimits.rows): patch them in a copy of the cached matrix.
+            C = C.copy()
+            for j, (i, n) in enumerate(zip(*np.nonzero(contact), strict=True)):
+                d_min, d_max = horizon.cop[i, n]
+                C[9 * j + _ROW_COP_TOE, 5 * j + _COL_FZ] = -d_max
+                C[9 * j + _ROW_COP_HEEL, 5 * j + _COL_FZ] = d_min
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
         Sz = Su[:, active]
         QSz = self._q_bar[:, None] * Sz
