@@ -396,3 +396,24 @@ def test_walking_wbc_never_fails_at_stance_switches(robot, walking_wbc_calls) ->
     wbc = Wbc(robot)  # as in LocomotionController: one Wbc for the whole walk
     failed = [i for i, c in enumerate(walking_wbc_calls) if not wbc.solve(*c).ok]
     assert failed == [], f"failed ticks {failed}, stance switches {_stance_switches(walking_wbc_calls)}"
+
+
+def test_centre_of_pressure_ranges_bound_the_relaxed_moments(robot) -> None:
+    """A per-foot CoP range (a narrow stone): the relaxed input keeps M_y = -d F_z with d inside it.
+
+    The MPC inputs of these cases have M_y of either sign, so some lie outside the ranges and the
+    WBC must move them onto a bound (counted, so the test cannot pass vacuously)."""
+    cop = np.array([[0.0, 0.02], [0.01, 0.04]])
+    wbc = Wbc(robot)
+    on_bound = 0
+    for q, v, stance, u, target, _ in _random_cases(robot, heavy=False):
+        res = wbc.solve(q, v, np.array(stance), u, target, None, cop)
+        if not res.ok:
+            continue
+        for n in range(2):
+            if not stance[n]:
+                continue
+            fz, my = res.u[3 * n + 2], res.u[6 + 2 * n]
+            assert -cop[n, 1] * fz - 1e-4 <= my <= -cop[n, 0] * fz + 1e-4
+            on_bound += min(abs(my + cop[n, 1] * fz), abs(my + cop[n, 0] * fz)) < 1e-3
+    assert on_bound >= 3
