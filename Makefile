@@ -23,8 +23,13 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 
+# The long experiments behind BENCHMARKS.md (tens of minutes on 2 cores); results in out/bench.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_controllers.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/bench_controllers.py --out out/bench
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/bench_walking.py --out out/bench
+	$(BIN)/python benchmarks/bench_trajopt.py --out out/bench
+	$(BIN)/afmpc height --compare -o out/bench/height
+	$(BIN)/afmpc compare --courses 50 --seed 1000 -o out/bench/compare
 
 clean:
 	rm -rf $(VENV) out
