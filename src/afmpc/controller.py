@@ -40,8 +40,11 @@ class Reference(Protocol):
         """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
         ...
 
-    def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
-        """Centre-of-pressure range of ``foot`` standing during step ``step_index`` (None: whole foot)."""
+    def stance_cop(
+        self, step_index: int, foot: int, foot_x: float | None = None
+    ) -> tuple[float, float] | None:
+        """Centre-of-pressure range of ``foot`` standing during step ``step_index`` relative to its
+        foot_center, which is at ``foot_x`` (None: where planned) (None: whole foot)."""
         ...
 
 
@@ -146,15 +149,20 @@ class LocomotionController:
                     out[n, foot] = p_feet_now[foot]  # unused: a swing foot has no input
         return out
 
-    def _horizon_cop(self, i0: int, contact: np.ndarray) -> np.ndarray | None:
-        """Centre-of-pressure ranges (k, 2, 2) over the horizon, or None when the feet are whole."""
+    def _horizon_cop(self, i0: int, contact: np.ndarray, p_feet: np.ndarray) -> np.ndarray | None:
+        """Centre-of-pressure ranges (k, 2, 2) over the horizon, or None when the feet are whole.
+
+        Relative to where the feet stand (or are predicted to land), ``p_feet`` (k, 2, 3): a foot that
+        landed 1.5 cm ahead of its planned foothold has 1.5 cm less of the stone behind its centre."""
         default = self.config.mpc.limits.cop_interval()
         out = np.empty((contact.shape[0], 2, 2))
         narrowed = False
         for n in range(contact.shape[0]):
             _, _, j = self.schedule._sample(i0 + n)
             for foot in range(2):
-                cop = self.reference.stance_cop(j, foot) if contact[n, foot] else None
+                cop = None
+                if contact[n, foot]:
+                    cop = self.reference.stance_cop(j, foot, float(p_feet[n, foot, 0]))
                 narrowed |= cop is not None
                 out[n, foot] = default if cop is None else cop
         return out if narrowed else None
@@ -165,7 +173,7 @@ class LocomotionController:
         t_end = t_start + dt
         x_ref = self.reference.x_ref(t_end, state)
         p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
-        cop = self._horizon_cop(i0, contact)
+        cop = self._horizon_cop(i0, contact, p_feet)
         com_offset = None
         if self.config.mpc_com_offset:
             com_offset = self.robot.com_position(state.q_pin) - state.x[3:6]
@@ -242,7 +250,12 @@ class LocomotionController:
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
             swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
             default = cfg.mpc.limits.cop_interval()
-            cop = np.array([self.reference.stance_cop(phase.step_index, f) or default for f in range(2)])
+            cop = np.array(
+                [
+                    self.reference.stance_cop(phase.step_index, f, float(p_feet[f, 0])) or default
+                    for f in range(2)
+                ]
+            )
             res = self.wbc.solve(
                 q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None, cop
             )

@@ -58,7 +58,7 @@ class HeightReference:
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
         return self.feet[foot]
 
-    def stance_cop(self, step_index: int, foot: int) -> None:
+    def stance_cop(self, step_index: int, foot: int, foot_x: float | None = None) -> None:
         return None  # flat ground: the whole foot
 
 
@@ -137,7 +137,7 @@ class VelocityReference:
         x[:, 9] = self.profile.speed(t)
         return x
 
-    def stance_cop(self, step_index: int, foot: int) -> None:
+    def stance_cop(self, step_index: int, foot: int, foot_x: float | None = None) -> None:
         return None  # the policy modes do not know stone sizes: the whole foot
 
     def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:

@@ -75,15 +75,15 @@ class PlanReference:
         stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
         self._on_stone = (stones > 0) & (stones < n_stones - 1)
         self._t_td = np.array([s.t_start + s.duration for s in steps])
-        # Stance foothold of each step on a stepping stone: (stone centre - foot centre, half size).
+        # Stance foothold of each step on a stepping stone: (stone centre, planned foot centre, half size).
         nominal = plan.terrain().nominal()
         self._stance_foot = [s.stance for s in steps]
-        self._stance_stone: list[tuple[float, float] | None] = []
+        self._stance_stone: list[tuple[float, float, float] | None] = []
         for step in steps:
             k = int(step.stone)
             if 0 < k < n_stones - 1:
                 st = nominal.stones[k]
-                self._stance_stone.append((st.x - float(step.foothold[0]), 0.5 * st.size_x))
+                self._stance_stone.append((st.x, float(step.foothold[0]), 0.5 * st.size_x))
             else:
                 self._stance_stone.append(None)
         terrain = plan.terrain()
@@ -111,9 +111,12 @@ class PlanReference:
         x[3:6] += x[9:12] * (t - self._t_end)  # continue at the final velocity
         return x
 
-    def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
+    def stance_cop(
+        self, step_index: int, foot: int, foot_x: float | None = None
+    ) -> tuple[float, float] | None:
         """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
-        ``cop_stone_margin``), measured from the planned foot centre; on a platform: the whole foot."""
+        ``cop_stone_margin``), measured from the foot centre at ``foot_x`` (None: the planned one);
+        on a platform: the whole foot."""
         step_index -= self._step_offset
         if step_index < 0:
             return None
@@ -124,7 +127,8 @@ class PlanReference:
         stone = self._stance_stone[step_index]
         if stone is None:
             return None
-        centre, half = stone
+        stone_x, planned_x, half = stone
+        centre = stone_x - (planned_x if foot_x is None else foot_x)
         half *= self.config.cop_stone_margin
         return centre - half, centre + half
 
