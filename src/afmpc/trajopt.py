@@ -104,6 +104,14 @@ class TrajOptOptions:
     """Line foot: heel behind foot_center."""
     yaw_moment_arm_m: float = 0.04
     """|M_z| <= mu * yaw_moment_arm_m * F_z."""
+    stone_cop_half_m: float | None = 0.021
+    """On a stepping stone the centre of pressure stays within this of the stone's centre [m] (the
+    foot's middle is on it), and the moment cost is taken about that centre; None: the whole foot.
+    0.021 = the tracker's range (``TrackingConfig.cop_stone_margin`` 0.6 of the nominal stone's half
+    length 0.035). With the whole foot allowed and |M|^2 penalized about foot_center, the optimum put
+    the centre of pressure at foot_center, 1.5 cm from the stone's rear edge and outside the
+    tracker's range on every stone: the MPC sat on that bound and the robot fell behind the plan
+    (8 courses: speed down to 0.3 m/s by the 4th stone)."""
     dt_min_s: float = 0.02
     """Lower bound of every dt (eq. 6h)."""
     dt_max_s: float = 0.05
@@ -470,10 +478,20 @@ class TrajOptProblem:
             "knot", [x, pf, q, y_ref, z_ref, v_ref], [ca.vertcat(*g), cost, ca.vertcat(*hips)]
         )
 
-    def _interval_function(self, s: int) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    def _interval_function(
+        self, s: int, on_stone: bool = False
+    ) -> tuple[ca.Function, np.ndarray, np.ndarray]:
         """Per interval with stance foot ``s``: dynamics defect (12), friction pyramid (4),
-        line-foot moments (4), stance-leg torques (5) with their bounds, and the input's cost."""
+        line-foot moments (4), stance-leg torques (5) with their bounds, and the input's cost.
+
+        ``on_stone``: the stance foot stands on a stepping stone with its middle on the stone's centre:
+        the centre of pressure stays within ``stone_cop_half_m`` of it, and the moment cost is about it.
+        """
         o = self.options
+        d_min, d_max, d_ref = -o.heel_m, o.toe_m, 0.0
+        if on_stone and o.stone_cop_half_m is not None:
+            d_ref = 0.5 * (o.toe_m - o.heel_m)
+            d_min, d_max = d_ref - o.stone_cop_half_m, d_ref + o.stone_cop_half_m
         x, x_next = ca.SX.sym("x", NX), ca.SX.sym("x_next", NX)
         pf, q, u, dt = ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10), ca.SX.sym("u", NU), ca.SX.sym("dt")
         f, m = u[force_index(s)], u[moment_index(s)]
@@ -489,14 +507,16 @@ class TrajOptProblem:
             # friction pyramid (9b); F_z's bounds are variable bounds
             f[0] - o.mu * fz, -f[0] - o.mu * fz, f[1] - o.mu * fz, -f[1] - o.mu * fz,
             # line foot: centre of pressure on the sole, torsional friction
-            -m[0] - o.toe_m * fz, m[0] - o.heel_m * fz, m[1] - mz_max * fz, -m[1] - mz_max * fz,
+            -m[0] - d_max * fz, m[0] + d_min * fz, m[1] - mz_max * fz, -m[1] - mz_max * fz,
             # eq. 6f: joint torques of the stance leg
             tau,
         )
         lo = np.r_[np.zeros(NX), np.full(8, -np.inf), -tau_max]
         hi = np.r_[np.zeros(NX), np.zeros(8), tau_max]
-        cost = o.w_force * ca.sumsqr(f) + o.w_moment * ca.sumsqr(m)
-        fn = ca.Function(f"interval_{LEGS[s]}", [x, x_next, pf, q, u, dt], [g, cost])
+        # M_y + d_ref F_z: the pitching moment about the point d_ref (the stone's centre on a stone)
+        cost = o.w_force * ca.sumsqr(f) + o.w_moment * ((m[0] + d_ref * fz) ** 2 + m[1] ** 2)
+        name = f"interval_{LEGS[s]}" + ("_stone" if on_stone else "")
+        fn = ca.Function(name, [x, x_next, pf, q, u, dt], [g, cost])
         return fn, lo, hi
 
     def _build(self) -> None:
@@ -535,9 +555,14 @@ class TrajOptProblem:
         cost = ca.sum2(c_knot)
 
         dt_k = ca.vertcat(*[DT[k // K] for k in range(N)]).T  # (1, N): the step's dt per interval
-        for s in range(2):
-            cols = [k for k in range(N) if lay.stance_leg(k // K) == s]
-            fn, lo, hi = self._interval_function(s)
+        for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
+            cols = [
+                k for k in range(N)
+                if lay.stance_leg(k // K) == s and (lay.foothold_kind(k // K) == "stone") == on_stone
+            ]
+            if not cols:
+                continue
+            fn, lo, hi = self._interval_function(s, on_stone)
             cols1 = [k + 1 for k in cols]
             g_int, c_int = fn.map(len(cols))(
                 X[:, cols], X[:, cols1], PF[:, cols], Q[:, cols], U[:, cols], dt_k[:, cols]
