@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
-from afmpc.gait import GaitSchedule
+from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
 from afmpc.model import N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.sim import RobotState
@@ -23,6 +23,7 @@ from afmpc.swing import SwingConfig, swing_force, swing_trajectory
 from afmpc.wbc import BodyTarget, Wbc, WbcConfig
 
 CONTROLLERS = ("mpc", "mpc+wbc")
+GRAVITY_MPS2 = 9.81
 
 
 class Reference(Protocol):
@@ -49,6 +50,30 @@ class Reference(Protocol):
 
 
 @dataclass(frozen=True)
+class StepTiming:
+    """Online step timing: the touchdown moves so the CoM meets the next foothold as planned.
+
+    On stepping stones the footholds cannot move (a few cm of stone) and a line foot's centre of
+    pressure has only +-2 cm on a stone, so a robot a few cm behind its time-indexed plan lands its
+    foot too far ahead of its CoM, brakes, and falls further behind (measured: the lag grew from
+    3 cm to 25 cm over 4 stones and the speed from 1.4 to 0.4 m/s). The remaining part of the step
+    is instead sized, once per MPC sample, with the linear inverted pendulum about the stance foot's
+    centre of pressure c: its divergent component xi = x + v/omega grows as
+    c + (xi - c) exp(omega t), so the touchdown comes when xi reaches the next foothold plus the
+    plan's offset of xi from it at that touchdown. The plan's reference is then followed by step phase.
+
+    Attributes:
+        enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
+        max_change: largest change of a step's duration, as a fraction of the planned one.
+        min_remaining_s: a step never ends sooner than this from now [s].
+    """
+
+    enabled: bool = True
+    max_change: float = 0.3
+    min_remaining_s: float = 0.02
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Settings of the whole loop.
 
@@ -67,6 +92,14 @@ class ControllerConfig:
             to the side); the paper's model has massless legs.
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
+        step_timing: online step timing (:class:`StepTiming`).
+        mpc_whole_com: give the MPC the whole robot's CoM position and velocity (less the offset it
+            has from the trunk's CoM when the controller starts, so the trunk reference still fits)
+            instead of the trunk's. The contact forces accelerate the whole CoM, the model's
+            m pddot = sum F + m g; the trunk's CoM is shaken by every swing (the legs are 47 % of
+            the mass): on a stepping-stone run its velocity differed from the CoM's by 0.08 m/s rms,
+            0.32 m/s peak, and its acceleration missed the forces' prediction by 3.1 m/s^2 rms along
+            x (the whole CoM: 1.4 m/s^2).
     """
 
     controller: str = "mpc+wbc"
@@ -77,6 +110,8 @@ class ControllerConfig:
     swing_feedforward: bool = False
     mpc_com_offset: bool = True
     touchdown_phase: float = 0.4
+    mpc_whole_com: bool = True
+    step_timing: StepTiming = field(default_factory=StepTiming)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -114,11 +149,13 @@ class LocomotionController:
         self.schedule = schedule
         self.reference = reference
         self.config = config if config is not None else ControllerConfig()
+        self._planned_duration = [st.duration_s for st in schedule.steps]
         self.mpc = Mpc(self.config.mpc)
         self.wbc = Wbc(robot, self.config.wbc)
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
+        self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self.mpc_failures = 0
         self.wbc_failures = 0
 
@@ -167,6 +204,59 @@ class LocomotionController:
                 out[n, foot] = default if cop is None else cop
         return out if narrowed else None
 
+    def _mpc_state(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """The MPC's state x0 (12,) and the whole CoM's offset from its p_c (3,)."""
+        com, vcom = self.robot.com_position_velocity(state.q_pin, state.v_pin)
+        if self._com_offset0 is None:
+            self._com_offset0 = com - state.x[3:6]
+        if not self.config.mpc_whole_com:
+            return state.x, com - state.x[3:6]
+        # The point at the start offset from the whole CoM stands in for the trunk's CoM.
+        x0 = state.x.copy()
+        x0[3:6] = com - self._com_offset0
+        x0[9:12] = vcom
+        return x0, self._com_offset0
+
+    def _adapt_timing(self, state: RobotState, phase, p_feet: np.ndarray):
+        """Resize the current step (see :class:`StepTiming`); returns the (new) gait phase."""
+        cfg = self.config.step_timing
+        touchdown_dcm = getattr(self.reference, "touchdown_dcm", None)
+        j, step = phase.step_index, phase.step
+        if not cfg.enabled or touchdown_dcm is None or step.swing_foot is None:
+            return phase
+        if j >= len(self.schedule.steps):
+            return phase
+        swing = step.swing_foot
+        stance = 1 - swing
+        x0, _ = self._mpc_state(state)
+        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
+        omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
+        d_plan = touchdown_dcm(j, omega)
+        if d_plan is None:
+            return phase
+        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]))
+        c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
+        target = self.reference.foothold(j, swing, state, self.robot)[0]
+        num = target + d_plan - c
+        den = x0[3] + x0[9] / omega - c
+        planned = self._planned_duration[j]
+        elapsed = state.t - phase.t_step_start_s
+        if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
+            T = planned * (1.0 + cfg.max_change)
+        elif num <= den:  # already there
+            T = elapsed
+        else:
+            T = elapsed + np.log(num / den) / omega
+        T = np.clip(T, planned * (1.0 - cfg.max_change), planned * (1.0 + cfg.max_change))
+        T = np.clip(T, KNOTS_PER_STEP * DT_MIN_S, KNOTS_PER_STEP * DT_MAX_S)
+        T = max(T, elapsed + cfg.min_remaining_s)
+        if abs(T - step.duration_s) < 1e-3:
+            return phase
+        steps = list(self.schedule.steps)
+        steps[j] = Step(T / step.n_samples, step.n_samples, step.contact)
+        self.set_schedule(GaitSchedule(steps))
+        return self.schedule.phase_at(state.t)
+
     def _solve_mpc(self, state: RobotState, p_feet_now: np.ndarray, i0: int) -> None:
         k = self.config.mpc.horizon
         dt, contact, t_start = self.schedule.horizon(i0, k)
@@ -174,12 +264,17 @@ class LocomotionController:
         x_ref = self.reference.x_ref(t_end, state)
         p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
         cop = self._horizon_cop(i0, contact, p_feet)
-        com_offset = None
-        if self.config.mpc_com_offset:
-            com_offset = self.robot.com_position(state.q_pin) - state.x[3:6]
+        x0, com_offset = self._mpc_state(state)
         sol = self.mpc.solve(
-            state.x,
-            Horizon(dt=dt, contact=contact, p_feet=p_feet, x_ref=x_ref, cop=cop, com_offset=com_offset),
+            x0,
+            Horizon(
+                dt=dt,
+                contact=contact,
+                p_feet=p_feet,
+                x_ref=x_ref,
+                cop=cop,
+                com_offset=com_offset if self.config.mpc_com_offset else None,
+            ),
         )
         if not sol.ok:
             self.mpc_failures += 1
@@ -223,6 +318,7 @@ class LocomotionController:
         solved = False
         mpc_ms = 0.0
         if phase.sample_index != self._sample:
+            phase = self._adapt_timing(state, phase, p_feet)
             self._sample = phase.sample_index
             self._solve_mpc(state, p_feet, phase.sample_index)
             solved = True

@@ -235,6 +235,11 @@ class RobotModel:
         """Whole-body centre of mass [m] (world)."""
         return np.array(pin.centerOfMass(self.pin_model, self.pin_data, q))
 
+    def com_position_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Whole-body centre of mass [m] and its velocity [m/s] (world)."""
+        pin.centerOfMass(self.pin_model, self.pin_data, q, v)
+        return np.array(self.pin_data.com[0]), np.array(self.pin_data.vcom[0])
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space mass matrix M(q) (16, 16) in Pinocchio's velocity convention."""
         M = pin.crba(self.pin_model, self.pin_data, q)

@@ -101,10 +101,40 @@ class PlanReference:
             0.5 * float(abs(self._targets[-1][1] - self._targets[-2][1])) if len(steps) > 1 else 0.08
         )
         self._t_end = plan.duration
+        self._t_start = np.array([s.t_start for s in steps])
+        self._duration = np.array([s.duration for s in steps])
+        #: The controller's gait schedule; when the controller resizes steps (its step timing), the
+        #: plan is followed by step phase rather than by time.
+        self.schedule: GaitSchedule | None = None
+
+    def plan_time(self, t: float) -> float:
+        """Plan time at controller time t: within a step, the same phase of the planned step."""
+        if self.schedule is None:
+            return max(t - self.settle_s, 0.0)
+        phase = self.schedule.phase_at(t)
+        j = phase.step_index - self._step_offset
+        if j < 0:
+            return 0.0
+        if j < len(self._t_start):
+            return float(self._t_start[j] + phase.phase * self._duration[j])
+        return self._t_end + (t - self.schedule.step_end(len(self._t_start) - 1 + self._step_offset))
+
+    def touchdown_dcm(self, step_index: int, omega: float) -> float | None:
+        """The plan's divergent component x + v/omega at the touchdown ending step ``step_index``,
+        along x relative to the planned foothold of that touchdown [m]; None outside the plan."""
+        l = step_index - self._step_offset
+        if not 0 <= l < len(self._targets):
+            return None
+        x = self._x_plan(float(self._t_td[l]))
+        return float(x[3] + x[9] / omega - self._targets[l][0])
 
     def _x(self, t: float) -> np.ndarray:
         """The plan's state at controller time t (the initial knot during the settle phase)."""
-        t = max(t - self.settle_s, 0.0)
+        return self._x_plan(self.plan_time(t))
+
+    def _x_plan(self, t: float) -> np.ndarray:
+        """The plan's state at plan time t, continued at the final velocity after its end."""
+        t = max(t, 0.0)
         if t <= self._t_end:
             return self.plan.interpolate(t)[0]
         x = self._x_end.copy()
@@ -146,8 +176,11 @@ class PlanReference:
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            t_td = float(self._t_td[step_index]) + self.settle_s
-            x_plan = self._x(t_td)
+            x_plan = self._x_plan(float(self._t_td[step_index]))
+            if self.schedule is None:
+                t_td = float(self._t_td[step_index]) + self.settle_s
+            else:
+                t_td = self.schedule.step_end(step_index + self._step_offset)
             # Where the CoM will be at touchdown, against the plan: a body ahead of (or faster than)
             # the plan needs its foot further ahead to brake, as the policy of eq. 6g would place it.
             remaining = max(t_td - state.t, 0.0)
@@ -193,4 +226,6 @@ def plan_controller(robot: RobotModel, plan: Plan, options, state: RobotState) -
     settle = options.plan_settle_s
     schedule = plan_schedule(plan, settle, options.fixed_dt_s)
     settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
-    return LocomotionController(robot, schedule, PlanReference(plan, settle_s=settle), options.controller)
+    reference = PlanReference(plan, settle_s=settle)
+    reference.schedule = schedule
+    return LocomotionController(robot, schedule, reference, options.controller)
