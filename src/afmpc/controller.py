@@ -64,12 +64,19 @@ class StepTiming:
 
     Attributes:
         enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
-        max_change: largest change of a step's duration, as a fraction of the planned one.
+        max_lengthen: largest lengthening of a step, as a fraction of the planned duration.
+        max_shorten: largest shortening of a step, as a fraction of the planned duration. Smaller:
+            a swing cut short lands late (the foot hovered while the next step began and the gait
+            lost its order with the footholds on 16/16 courses with swing kd 30).
+        freeze_phase: no resizing after this phase of the step, so the swing can land where and
+            when its trajectory says.
         min_remaining_s: a step never ends sooner than this from now [s].
     """
 
     enabled: bool = True
-    max_change: float = 0.3
+    max_lengthen: float = 0.3
+    max_shorten: float = 0.15
+    freeze_phase: float = 0.6
     min_remaining_s: float = 0.02
 
 
@@ -224,7 +231,7 @@ class LocomotionController:
         j, step = phase.step_index, phase.step
         if not cfg.enabled or touchdown_dcm is None or step.swing_foot is None:
             return phase
-        if j >= len(self.schedule.steps):
+        if j >= len(self.schedule.steps) or phase.phase > cfg.freeze_phase:
             return phase
         swing = step.swing_foot
         stance = 1 - swing
@@ -242,12 +249,12 @@ class LocomotionController:
         planned = self._planned_duration[j]
         elapsed = state.t - phase.t_step_start_s
         if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
-            T = planned * (1.0 + cfg.max_change)
+            T = planned * (1.0 + cfg.max_lengthen)
         elif num <= den:  # already there
             T = elapsed
         else:
             T = elapsed + np.log(num / den) / omega
-        T = np.clip(T, planned * (1.0 - cfg.max_change), planned * (1.0 + cfg.max_change))
+        T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned * (1.0 + cfg.max_lengthen))
         T = np.clip(T, KNOTS_PER_STEP * DT_MIN_S, KNOTS_PER_STEP * DT_MAX_S)
         T = max(T, elapsed + cfg.min_remaining_s)
         if abs(T - step.duration_s) < 1e-3:
