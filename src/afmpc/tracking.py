@@ -46,7 +46,10 @@ class TrackingConfig:
         lateral_slack_m: largest sideways correction [m].
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
         cop_stone_margin: share of the nominal stone's half length the centre of pressure may use
-            (true stones are 0.04-0.10 m; the nominal map says 0.07 m).
+            (true stones are 0.04-0.10 m; the nominal map says 0.07 m). 0.4 (+-1.4 cm) keeps it on
+            a 4 cm stone with a few mm to spare; 0.6 (+-2.1 cm, past the edge of the smallest
+            stones) reached 84/96 stones and 6/16 goals on 16 true courses, 0.4 96/96 and 9/16
+            (with the planner's ``TrajOptOptions.stone_cop_half_m`` set alike).
     """
 
     feedback_gain_s: float = 0.24
@@ -55,7 +58,7 @@ class TrackingConfig:
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.05
     min_width_m: float = 0.04
-    cop_stone_margin: float = 0.6
+    cop_stone_margin: float = 0.4
 
 
 class PlanReference:

@@ -104,10 +104,10 @@ class TrajOptOptions:
     """Line foot: heel behind foot_center."""
     yaw_moment_arm_m: float = 0.04
     """|M_z| <= mu * yaw_moment_arm_m * F_z."""
-    stone_cop_half_m: float | None = 0.021
+    stone_cop_half_m: float | None = 0.014
     """On a stepping stone the centre of pressure stays within this of the stone's centre [m] (the
     foot's middle is on it), and the moment cost is taken about that centre; None: the whole foot.
-    0.021 = the tracker's range (``TrackingConfig.cop_stone_margin`` 0.6 of the nominal stone's half
+    0.014 = the tracker's range (``TrackingConfig.cop_stone_margin`` 0.4 of the nominal stone's half
     length 0.035). With the whole foot allowed and |M|^2 penalized about foot_center, the optimum put
     the centre of pressure at foot_center, 1.5 cm from the stone's rear edge and outside the
     tracker's range on every stone: the MPC sat on that bound and the robot fell behind the plan
