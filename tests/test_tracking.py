@@ -1,0 +1,81 @@
+"""Tracking the optimized plan: plan time by step phase, stone CoP ranges, online step timing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from afmpc.controller import ControllerConfig, LocomotionController, StepTiming
+from afmpc.gait import GaitSchedule, Step
+from afmpc.terrain import generate_course
+from afmpc.tracking import PlanReference, plan_schedule
+from afmpc.trajopt import TrajOptOptions, plan_trajectory
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_trajectory(generate_course(100, 3), TrajOptOptions())
+
+
+def test_plan_time_is_time_while_the_schedule_is_the_plans(plan):
+    ref = PlanReference(plan)
+    ref.schedule = plan_schedule(plan)
+    for t in np.linspace(0.0, plan.duration - 1e-6, 37):
+        assert ref.plan_time(float(t)) == pytest.approx(t, abs=1e-9)
+    assert ref.plan_time(plan.duration + 0.1) == pytest.approx(plan.duration + 0.1, abs=1e-9)
+
+
+def test_plan_time_follows_the_phase_of_a_stretched_step(plan):
+    ref = PlanReference(plan)
+    schedule = plan_schedule(plan)
+    steps = list(schedule.steps)
+    j = 3
+    steps[j] = Step(steps[j].dt_s * 1.2, steps[j].n_samples, steps[j].contact)
+    ref.schedule = GaitSchedule(steps)
+    t0, T = float(ref.schedule.step_t[j]), steps[j].duration_s
+    planned = plan.step_schedule()[j]
+    # halfway through the stretched step is halfway through the planned one
+    assert ref.plan_time(t0 + 0.5 * T) == pytest.approx(planned.t_start + 0.5 * planned.duration)
+    # the next step starts where the plan's does
+    assert ref.plan_time(t0 + T + 1e-9) == pytest.approx(planned.t_start + planned.duration, abs=1e-6)
+
+
+def test_stone_cop_range_is_measured_from_where_the_foot_stands(plan):
+    ref = PlanReference(plan)
+    steps = plan.step_schedule()
+    n_stones = len(plan.terrain().stones)
+    l = next(i for i, s in enumerate(steps) if 0 < s.stone < n_stones - 1)
+    foot = steps[l].stance
+    planned = ref.stance_cop(l, foot)
+    shifted = ref.stance_cop(l, foot, float(steps[l].foothold[0]) + 0.015)
+    assert planned is not None and shifted is not None
+    # a foot 1.5 cm ahead has the same stone 1.5 cm further back under it
+    assert np.allclose(np.subtract(shifted, planned), -0.015)
+    assert ref.stance_cop(0, steps[0].stance) is None  # the start platform: the whole foot
+
+
+def test_touchdown_dcm_is_the_plans(plan):
+    ref = PlanReference(plan)
+    steps = plan.step_schedule()
+    omega = 4.2
+    l = 2
+    x = plan.interpolate(steps[l].t_start + steps[l].duration)[0]
+    assert ref.touchdown_dcm(l, omega) == pytest.approx(x[3] + x[9] / omega - steps[l].swing_target[0])
+    assert ref.touchdown_dcm(len(steps), omega) is None
+
+
+def test_step_timing_config_defaults_are_bounded():
+    cfg = StepTiming()
+    assert 0.0 < cfg.max_shorten < cfg.max_lengthen < 1.0
+    assert 0.0 < cfg.freeze_phase < 1.0
+    assert ControllerConfig().step_timing.enabled
+
+
+def test_plan_controller_shares_its_schedule_with_the_reference(plan, robot):
+    ref = PlanReference(plan)
+    schedule = plan_schedule(plan)
+    ref.schedule = schedule
+    ctl = LocomotionController(robot, schedule, ref)
+    new = GaitSchedule(list(schedule.steps))
+    ctl.set_schedule(new)
+    assert ref.schedule is new
