@@ -46,7 +46,10 @@ class TrackingConfig:
         lateral_slack_m: largest sideways correction [m].
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
         cop_stone_margin: share of the nominal stone's half length the centre of pressure may use
-            (true stones are 0.04-0.10 m; the nominal map says 0.07 m).
+            (true stones are 0.04-0.10 m; the nominal map says 0.07 m). 0.4 (+-1.4 cm) keeps it on
+            a 4 cm stone with a few mm to spare; 0.6 (+-2.1 cm, past the edge of the smallest
+            stones) reached 84/96 stones and 6/16 goals on 16 true courses, 0.4 96/96 and 9/16
+            (with the planner's ``TrajOptOptions.stone_cop_half_m`` set alike).
     """
 
     feedback_gain_s: float = 0.24
@@ -55,7 +58,7 @@ class TrackingConfig:
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.05
     min_width_m: float = 0.04
-    cop_stone_margin: float = 0.6
+    cop_stone_margin: float = 0.4
 
 
 class PlanReference:
@@ -75,15 +78,15 @@ class PlanReference:
         stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
         self._on_stone = (stones > 0) & (stones < n_stones - 1)
         self._t_td = np.array([s.t_start + s.duration for s in steps])
-        # Stance foothold of each step on a stepping stone: (stone centre - foot centre, half size).
+        # Stance foothold of each step on a stepping stone: (stone centre, planned foot centre, half size).
         nominal = plan.terrain().nominal()
         self._stance_foot = [s.stance for s in steps]
-        self._stance_stone: list[tuple[float, float] | None] = []
+        self._stance_stone: list[tuple[float, float, float] | None] = []
         for step in steps:
             k = int(step.stone)
             if 0 < k < n_stones - 1:
                 st = nominal.stones[k]
-                self._stance_stone.append((st.x - float(step.foothold[0]), 0.5 * st.size_x))
+                self._stance_stone.append((st.x, float(step.foothold[0]), 0.5 * st.size_x))
             else:
                 self._stance_stone.append(None)
         terrain = plan.terrain()
@@ -101,19 +104,52 @@ class PlanReference:
             0.5 * float(abs(self._targets[-1][1] - self._targets[-2][1])) if len(steps) > 1 else 0.08
         )
         self._t_end = plan.duration
+        self._t_start = np.array([s.t_start for s in steps])
+        self._duration = np.array([s.duration for s in steps])
+        #: The controller's gait schedule; when the controller resizes steps (its step timing), the
+        #: plan is followed by step phase rather than by time.
+        self.schedule: GaitSchedule | None = None
+
+    def plan_time(self, t: float) -> float:
+        """Plan time at controller time t: within a step, the same phase of the planned step."""
+        if self.schedule is None:
+            return max(t - self.settle_s, 0.0)
+        phase = self.schedule.phase_at(t)
+        j = phase.step_index - self._step_offset
+        if j < 0:
+            return 0.0
+        if j < len(self._t_start):
+            return float(self._t_start[j] + phase.phase * self._duration[j])
+        return self._t_end + (t - self.schedule.step_end(len(self._t_start) - 1 + self._step_offset))
+
+    def touchdown_dcm(self, step_index: int, omega: float) -> float | None:
+        """The plan's divergent component x + v/omega at the touchdown ending step ``step_index``,
+        along x relative to the planned foothold of that touchdown [m]; None outside the plan."""
+        l = step_index - self._step_offset
+        if not 0 <= l < len(self._targets):
+            return None
+        x = self._x_plan(float(self._t_td[l]))
+        return float(x[3] + x[9] / omega - self._targets[l][0])
 
     def _x(self, t: float) -> np.ndarray:
         """The plan's state at controller time t (the initial knot during the settle phase)."""
-        t = max(t - self.settle_s, 0.0)
+        return self._x_plan(self.plan_time(t))
+
+    def _x_plan(self, t: float) -> np.ndarray:
+        """The plan's state at plan time t, continued at the final velocity after its end."""
+        t = max(t, 0.0)
         if t <= self._t_end:
             return self.plan.interpolate(t)[0]
         x = self._x_end.copy()
         x[3:6] += x[9:12] * (t - self._t_end)  # continue at the final velocity
         return x
 
-    def stance_cop(self, step_index: int, foot: int) -> tuple[float, float] | None:
+    def stance_cop(
+        self, step_index: int, foot: int, foot_x: float | None = None
+    ) -> tuple[float, float] | None:
         """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
-        ``cop_stone_margin``), measured from the planned foot centre; on a platform: the whole foot."""
+        ``cop_stone_margin``), measured from the foot centre at ``foot_x`` (None: the planned one);
+        on a platform: the whole foot."""
         step_index -= self._step_offset
         if step_index < 0:
             return None
@@ -124,7 +160,8 @@ class PlanReference:
         stone = self._stance_stone[step_index]
         if stone is None:
             return None
-        centre, half = stone
+        stone_x, planned_x, half = stone
+        centre = stone_x - (planned_x if foot_x is None else foot_x)
         half *= self.config.cop_stone_margin
         return centre - half, centre + half
 
@@ -142,8 +179,11 @@ class PlanReference:
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            t_td = float(self._t_td[step_index]) + self.settle_s
-            x_plan = self._x(t_td)
+            x_plan = self._x_plan(float(self._t_td[step_index]))
+            if self.schedule is None:
+                t_td = float(self._t_td[step_index]) + self.settle_s
+            else:
+                t_td = self.schedule.step_end(step_index + self._step_offset)
             # Where the CoM will be at touchdown, against the plan: a body ahead of (or faster than)
             # the plan needs its foot further ahead to brake, as the policy of eq. 6g would place it.
             remaining = max(t_td - state.t, 0.0)
@@ -189,4 +229,6 @@ def plan_controller(robot: RobotModel, plan: Plan, options, state: RobotState) -
     settle = options.plan_settle_s
     schedule = plan_schedule(plan, settle, options.fixed_dt_s)
     settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
-    return LocomotionController(robot, schedule, PlanReference(plan, settle_s=settle), options.controller)
+    reference = PlanReference(plan, settle_s=settle)
+    reference.schedule = schedule
+    return LocomotionController(robot, schedule, reference, options.controller)
