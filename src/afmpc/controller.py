@@ -255,8 +255,9 @@ class LocomotionController:
         else:
             T = elapsed + np.log(num / den) / omega
         T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned * (1.0 + cfg.max_lengthen))
-        T = np.clip(T, KNOTS_PER_STEP * DT_MIN_S, KNOTS_PER_STEP * DT_MAX_S)
         T = max(T, elapsed + cfg.min_remaining_s)
+        # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
+        T = float(np.clip(T, KNOTS_PER_STEP * DT_MIN_S, KNOTS_PER_STEP * DT_MAX_S))
         if abs(T - step.duration_s) < 1e-3:
             return phase
         steps = list(self.schedule.steps)
