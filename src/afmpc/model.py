@@ -228,8 +228,13 @@ class RobotModel:
         axes, so that the generalized force of a foot input is ``J_c[n].T @ u_n``.
         """
         J = self.foot_jacobians(q, update=update)
-        Lw = rot_z(yaw) @ L_SELECT  # (3, 2)
-        return np.concatenate([J[:, :3, :], np.einsum("ki,nkj->nij", Lw, J[:, 3:, :])], axis=1)
+        c, s = np.cos(yaw), np.sin(yaw)
+        out = np.empty((2, 5, J.shape[2]))
+        out[:, :3] = J[:, :3]
+        # (Rz(yaw) L)^T J_angular: the yaw frame's y axis (-s, c, 0) and the z axis
+        out[:, 3] = -s * J[:, 3] + c * J[:, 4]
+        out[:, 4] = J[:, 5]
+        return out
 
     def com_position(self, q: np.ndarray) -> np.ndarray:
         """Whole-body centre of mass [m] (world)."""
