@@ -211,6 +211,10 @@ class HeightOptions:
             raise ConfigError(f"MPC dt must be in [{DT_MIN_S}, {DT_MAX_S}] s, got {self.mpc_dt_s}")
 
 
+#: Ticks of the tracking window below which the height errors are not reported (the robot fell).
+MIN_TRACKING_TICKS = 100
+
+
 def run_height(options: HeightOptions, robot: RobotModel | None = None, progress: bool = False):
     """Stand on flat ground and track the height command; returns (summary dict, episode)."""
     robot = robot if robot is not None else RobotModel()
@@ -231,6 +235,8 @@ def run_height(options: HeightOptions, robot: RobotModel | None = None, progress
     ep.log["z_ref"] = z_ref
     err = ep.log["x"][:, 5] - z_ref
     tracking = t >= options.start_s
+    # Errors over the tracking window; undefined (NaN, null in JSON) when the robot fell before it.
+    has_window = int(tracking.sum()) >= MIN_TRACKING_TICKS
     summary = {
         "controller": options.controller.controller,
         "amplitude_m": options.amplitude_m,
@@ -239,8 +245,8 @@ def run_height(options: HeightOptions, robot: RobotModel | None = None, progress
         "duration_s": float(ep.sim_s),
         "fell": ep.fell,
         "reason": ep.reason,
-        "rms_height_error_m": float(np.sqrt(np.mean(err[tracking] ** 2))) if tracking.any() else 0.0,
-        "max_height_error_m": float(np.max(np.abs(err[tracking]))) if tracking.any() else 0.0,
+        "rms_height_error_m": float(np.sqrt(np.mean(err[tracking] ** 2))) if has_window else float("nan"),
+        "max_height_error_m": float(np.max(np.abs(err[tracking]))) if has_window else float("nan"),
         "mpc_solve_ms": _stats_ms(ep.log["mpc_ms"]),
         "wbc_solve_ms": _stats_ms(ep.log["wbc_ms"]),
         "mpc_failures": ep.mpc_failures,

@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
         if summary["fell"]:
             fell = f"FELL at {summary['duration_s']:.2f} s ({summary['reason']})"
         print(
-            f"{name:8s} rms {1e3 * summary['rms_height_error_m']:.1f} mm, max "
-            f"{1e3 * summary['max_height_error_m']:.1f} mm, {fell}; "
+            f"{name:8s} rms {_mm(summary['rms_height_error_m'])}, max "
+            f"{_mm(summary['max_height_error_m'])}, {fell}; "
             f"MPC {_ms(summary['mpc_solve_ms']['median'])}, "
             f"WBC {_ms(summary['wbc_solve_ms']['median'])} (median), real-time factor "
             f"{summary['real_time_factor']:.2f}"
@@ -81,3 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _ms(value: float) -> str:
     return f"{value:.3f} ms" if value == value else "n/a"
+
+
+def _mm(value: float) -> str:
+    return f"{1e3 * value:.1f} mm" if value == value else "n/a"
