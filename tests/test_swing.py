@@ -115,3 +115,31 @@ def test_swing_force_is_the_pd_law_of_eq16() -> None:
 def test_bad_swing_config_raises(kwargs) -> None:
     with pytest.raises(ConfigError):
         SwingConfig(**kwargs)
+
+
+def test_early_rise_plateau_and_clearance_height() -> None:
+    """rise_end / descend_start: the foot reaches the apex at rise_end, holds it until descend_start;
+    clear_z raises the apex base above both endpoints; quintic segments have zero end accelerations."""
+    kw = dict(rise_end=0.4, descend_start=0.6, quintic=True, clear_z=0.05)
+    top = max(P0[2], P1[2], 0.05) + APEX
+    for s in (0.4, 0.5, 0.6):
+        p, v, a = swing_trajectory(P0, P1, T, s, APEX, 0.25, **kw)
+        assert p[2] == pytest.approx(top, abs=1e-15)
+        assert v[2] == pytest.approx(0.0, abs=1e-12) and a[2] == pytest.approx(0.0, abs=1e-9)
+    z03 = swing_trajectory(P0, P1, T, 0.3, APEX, 0.25, **kw)[0][2]
+    assert z03 - P0[2] > 0.8 * (top - P0[2])  # 80 % of the rise by s = 0.3
+    for s, p_end in ((0.0, P0), (1.0, P1)):
+        p, v, a = swing_trajectory(P0, P1, T, s, APEX, 0.25, **kw)
+        np.testing.assert_allclose(p, p_end, atol=1e-15)
+        np.testing.assert_allclose(v, 0.0, atol=1e-15)
+        np.testing.assert_allclose(a, 0.0, atol=1e-9)
+    # Continuous acceleration everywhere (finite differences, h = 1 us), including the segment ends.
+    h = 1e-6
+    for s in np.linspace(0.0, 1.0, 41):
+        _, v, a = swing_trajectory(P0, P1, T, s, APEX, 0.25, **kw)
+        ds = h / T
+        _, v_plus, a_plus = swing_trajectory(P0, P1, T, s + ds, APEX, 0.25, **kw)
+        _, v_minus, a_minus = swing_trajectory(P0, P1, T, s - ds, APEX, 0.25, **kw)
+        if 0.0 < s < 1.0:
+            np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=5e-2)
+        np.testing.assert_allclose(a_plus, a_minus, rtol=0, atol=1e-1)

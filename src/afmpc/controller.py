@@ -312,8 +312,10 @@ class LocomotionController:
                 p_des[2] -= cfg.swing.descend_mps * phase.phase * T
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
+                sw = cfg.swing
                 out[foot] = swing_trajectory(
-                    p0, p1, T, phase.phase, cfg.swing.apex_m, cfg.swing.vertical_fraction
+                    p0, p1, T, phase.phase, sw.apex_m, sw.vertical_fraction,
+                    sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m,
                 )
         return out
 

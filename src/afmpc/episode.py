@@ -351,7 +351,14 @@ def run_walk(
             [options.fixed_dt_s] * n_steps, settle_s=options.settle_s, settle_dt_s=options.fixed_dt_s
         )
         profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=options.ramp_s)
-        ref = VelocityReference(robot, schedule, profile, st.x[3:6], ground_height=nominal_height(course))
+        ref = VelocityReference(
+            robot,
+            schedule,
+            profile,
+            st.x[3:6],
+            ground_height=nominal_height(course),
+            feedback_gain_s=options.controller.swing.feedback_gain_s,
+        )
         ctl = LocomotionController(robot, schedule, ref, options.controller)
         if options.mode == "manual" and not flat:
             on_tick = ManualPeriods(course, options.speed_mps, options.fixed_dt_s)

@@ -1,8 +1,11 @@
 """Swing leg: foothold policy (eq. 6g), swing trajectory, Cartesian PD mapped with J^T (eq. 15-16).
 
-The swing trajectory is a Bezier curve from the lift-off point to the touchdown target: horizontal
-motion is a cubic with zero velocity at both ends; height rises to an apex and comes down, each half
-a cubic with zero end velocities, so the foot leaves and meets the ground at rest relative to it.
+The swing trajectory goes from the lift-off point to the touchdown target: the horizontal motion is
+one segment over the middle of the swing; the height rises to the apex, holds it and comes down, each
+segment a smoothstep (cubic) or smootherstep (quintic) with zero end velocities, so the foot leaves
+and meets the ground at rest relative to it. The default (quintic, apex reached at s = 0.4 and kept
+until s = 0.6, at least 0.05 m above the nominal top) lifts the foot over the unknown +-5 cm stone
+between lift-off and touchdown early in the swing, when the toe is still near the stone it leaves.
 """
 
 from __future__ import annotations
@@ -18,34 +21,62 @@ from afmpc.errors import ConfigError
 class SwingConfig:
     """Swing-leg settings.
 
+    Measured on the true maps of seeds 100-115 and 200-215 (6 stones, optimized mode): the old swing
+    (cubic, one apex at s = 0.5, 0.10 m above the higher endpoint, kd 20) succeeded on 21/32 with
+    17 touchdowns off a stone top and feet landing +2.7 cm ahead of the target (median |error|
+    36 mm); these defaults succeed on 27/32 with 13 off-top touchdowns, bias -0.2 cm, median 7 mm.
+
     Attributes:
-        apex_m: swing height above the higher of lift-off and touchdown points [m].
+        apex_m: swing height above the highest of lift-off point, touchdown point and clear_z_m [m];
+            0.06 above clear_z_m = 0.05 gives at least 0.11 m (the old rule, 0.10 above the higher
+            endpoint with the old shape, gave 21/32; 0.06 above 0.05 with that shape 18/32).
         vertical_fraction: share of the swing at each end with vertical motion only.
         kp: Cartesian stiffness of eq. 16 (x, y, z) [N/m].
-        kd: Cartesian damping of eq. 16 (x, y, z) [N s/m].
+        kd: Cartesian damping of eq. 16 (x, y, z) [N s/m]. x (along the course) 35: with 20 the
+            fast forward swing (0.4 m in 70-120 ms) lagged and then overshot its target, landing
+            +2.7 cm ahead on average; 35 takes the bias to -0.3 cm (median |error| 36 -> 12 mm,
+            21 -> 24/32 with the old shape, 27/32 with this one).
         kp_foot: stiffness keeping the foot (roll, pitch, yaw) level and heading along the course
             [N m/rad]; roll is not controllable with 5 joints and is left free. Yaw is stiffer: the
             Cartesian force of eq. 16 also turns the hip-yaw joint, and a leg that yaws during its
             swing throws the trunk's yaw.
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
-        feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03).
+        feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
+            fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
+            the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
+            flat walking at 1.5 m/s ran 1.592 m/s with 0.03 (+6 %), 1.564 with 0.06, 1.541 with 0.1.
         descend_mps: speed at which a late foot keeps descending to find its stone [m/s].
+        rise_end, descend_start: phases at which the foot reaches and leaves the apex height (see
+            ``swing_trajectory``): 0.4 and 0.6 put the foot at > 80 % of its rise by s = 0.3, so the
+            toe clears the rear edge of a higher stone in between (kd 35: 24/32 with 0.5/0.5 and the
+            old apex rule, 27/32 with these).
+        quintic: smootherstep segments (continuous acceleration) instead of smoothstep ones. Feeding
+            these accelerations to the WBC (ControllerConfig.swing_feedforward) still fails: 0/32.
+        clear_z_m: the apex is at least apex_m above this height [m] (the nominal top plus the
+            unknown stone-height error), so the foot clears a stone in between whose true top is
+            higher than both endpoints.
     """
 
-    apex_m: float = 0.10
+    apex_m: float = 0.06
     vertical_fraction: float = 0.25
     kp: tuple[float, float, float] = (700.0, 700.0, 700.0)
-    kd: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    kd: tuple[float, float, float] = (35.0, 20.0, 20.0)
     kp_foot: tuple[float, float, float] = (0.0, 8.0, 30.0)
     kd_foot: tuple[float, float, float] = (0.0, 0.3, 1.0)
-    feedback_gain_s: float = 0.03
+    feedback_gain_s: float = 0.1
     descend_mps: float = 0.5
+    rise_end: float = 0.4
+    descend_start: float = 0.6
+    quintic: bool = True
+    clear_z_m: float = 0.05
 
     def __post_init__(self) -> None:
         if not 0.0 < self.apex_m <= 0.3:
             raise ConfigError(f"swing apex_m must be in (0, 0.3] m, got {self.apex_m}")
         if not 0.0 <= self.vertical_fraction < 0.5:
             raise ConfigError(f"swing vertical_fraction must be in [0, 0.5), got {self.vertical_fraction}")
+        if not 0.0 < self.rise_end <= self.descend_start < 1.0:
+            raise ConfigError("swing phases need 0 < rise_end <= descend_start < 1")
         if min(self.kp) < 0.0 or min(self.kd) < 0.0:
             raise ConfigError("swing gains must be non-negative")
 
@@ -77,6 +108,23 @@ def _cubic(s: float) -> tuple[float, float, float]:
     return 3 * s**2 - 2 * s**3, 6 * s - 6 * s**2, 6 - 12 * s
 
 
+def _quintic(s: float) -> tuple[float, float, float]:
+    """Smootherstep 6s^5 - 15s^4 + 10s^3 (zero velocity and acceleration at both ends) and derivatives."""
+    return (
+        s**3 * (10 - 15 * s + 6 * s**2),
+        30 * s**2 * (1 - s) ** 2,
+        60 * s * (1 - s) * (1 - 2 * s),
+    )
+
+
+def _segment(x0: float, x1: float, a: float, b: float, s: float, T: float, step) -> tuple[float, ...]:
+    """x(s) going from x0 at phase a to x1 at phase b with the ``step`` profile (flat outside)."""
+    u = min(max((s - a) / (b - a), 0.0), 1.0)
+    f, df, ddf = step(u)
+    w = T * (b - a)
+    return x0 + (x1 - x0) * f, (x1 - x0) * df / w, (x1 - x0) * ddf / w**2
+
+
 def swing_trajectory(
     p0: np.ndarray,
     p1: np.ndarray,
@@ -84,6 +132,10 @@ def swing_trajectory(
     s: float,
     apex_m: float,
     vertical_fraction: float = 0.0,
+    rise_end: float = 0.5,
+    descend_start: float = 0.5,
+    quintic: bool = False,
+    clear_z: float = -np.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Foot position, velocity and acceleration at phase s in [0, 1] of a swing from p0 to p1.
 
@@ -91,29 +143,28 @@ def swing_trajectory(
         p0: lift-off point (3,) [m]; p1: touchdown point (3,) [m].
         duration_s: swing duration [s].
         s: phase of the swing, clipped to [0, 1].
-        apex_m: apex height above max(p0_z, p1_z) [m].
+        apex_m: apex height above max(p0_z, p1_z, clear_z) [m].
         vertical_fraction: share of the swing at each end during which the foot only rises (or
             descends), so that its toe clears the edge of the stone ahead; the horizontal motion
             happens in between.
+        rise_end: phase at which the foot reaches the apex height; descend_start: phase at which it
+            leaves it (the foot holds the apex height in between). 0.5 and 0.5: one apex at mid-swing.
+        quintic: smootherstep instead of smoothstep for every segment, so that the acceleration is
+            continuous (zero at the ends of each segment) and can be fed forward.
+        clear_z: lowest apex base [m], e.g. the highest top an unknown stone in between may have.
     """
     s = min(max(s, 0.0), 1.0)
     T = duration_s
+    step = _quintic if quintic else _cubic
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    span = 1.0 - 2.0 * vertical_fraction
-    sh = min(max((s - vertical_fraction) / span, 0.0), 1.0)
-    b, db, ddb = _cubic(sh)
-    p = p0 + (p1 - p0) * b
-    v = (p1 - p0) * db / (T * span)
-    a = (p1 - p0) * ddb / (T * span) ** 2
-    top = max(p0[2], p1[2]) + apex_m
-    if s < 0.5:
-        z0, z1, sz = p0[2], top, 2.0 * s
+    p, v, a = np.empty(3), np.empty(3), np.empty(3)
+    for i in range(2):
+        p[i], v[i], a[i] = _segment(p0[i], p1[i], vertical_fraction, 1.0 - vertical_fraction, s, T, step)
+    top = max(p0[2], p1[2], clear_z) + apex_m
+    if s < 0.5 * (rise_end + descend_start):
+        p[2], v[2], a[2] = _segment(p0[2], top, 0.0, rise_end, s, T, step)
     else:
-        z0, z1, sz = top, p1[2], 2.0 * s - 1.0
-    bz, dbz, ddbz = _cubic(sz)
-    p[2] = z0 + (z1 - z0) * bz
-    v[2] = (z1 - z0) * dbz * 2.0 / T
-    a[2] = (z1 - z0) * ddbz * 4.0 / T**2
+        p[2], v[2], a[2] = _segment(top, p1[2], descend_start, 1.0, s, T, step)
     return p, v, a
 
 
