@@ -13,6 +13,7 @@ Walking modes (the paper's three cases):
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -529,25 +530,39 @@ def foothold_errors(
 ) -> list[dict[str, Any]]:
     """Planned vs actual footholds, one entry per planned landing due before ``end_s``.
 
-    A landing is matched with the touchdown of the same foot nearest to its planned time within
-    its window (each touchdown at most once), so an extra touchdown (a bounce) or a skipped step
-    does not shift the later ones, as matching by order would. ``error_m`` is actual - planned
-    along x [m] (positive: the foot landed ahead); None when no touchdown matched. ``on_stone``:
-    the foot landed on top of the planned stone. ``touchdowns`` are the summary's (t, foot "L"/"R",
-    x, stone, on_stone).
+    A landing is matched with a touchdown of the same foot on the same stone (each touchdown at most
+    once): on a stone that this foot lands on once in the plan (every stepping stone), the first
+    such touchdown, whenever it came (the optimized mode resizes steps online, so touchdowns drift
+    from the planned times); on a platform, where a foot lands several times, the one nearest to the
+    planned time within the landing's window; failing both, a touchdown of that foot elsewhere (a
+    gap, another stone) within the window. An extra touchdown (a bounce) or a skipped step thus
+    does not shift the later ones. ``error_m`` is actual - planned along x [m] (positive: the foot
+    landed ahead); None when no touchdown matched. ``on_stone``: the foot landed on top of the
+    planned stone. ``touchdowns`` are the summary's (t, foot "L"/"R", x, stone, on_stone).
     """
+    landings_on = Counter((landing.foot, landing.stone) for landing in landings)
     used: set[int] = set()
     out = []
     for landing in landings:
         if landing.t_s > end_s:
             break
-        best, best_dt = None, landing.window_s
-        for i, td in enumerate(touchdowns):
-            if i in used or "LR".index(td["foot"]) != landing.foot:
-                continue
-            dt = abs(td["t"] - landing.t_s)
-            if dt <= best_dt:
-                best, best_dt = i, dt
+        once = landings_on[(landing.foot, landing.stone)] == 1
+        best, best_key = None, None
+        for same_stone in (True, False):  # then any touchdown near the planned time (a miss)
+            for i, td in enumerate(touchdowns):
+                if i in used or "LR".index(td["foot"]) != landing.foot:
+                    continue
+                if same_stone != (td["stone"] == landing.stone):
+                    continue
+                dt = abs(td["t"] - landing.t_s)
+                anytime = once and same_stone  # the first touchdown on it, whenever it came
+                if not anytime and dt > landing.window_s:
+                    continue
+                key = td["t"] if anytime else dt
+                if best_key is None or key < best_key:
+                    best, best_key = i, key
+            if best is not None:
+                break
         entry = {
             "step": landing.step,
             "stone": landing.stone,
