@@ -136,12 +136,11 @@ class Simulator:
         self.data.qpos[:17] = qpos
         self.data.qvel[:16] = qvel
         if self.config.hold_trunk:
+            # Weld data: anchor (3), relative pose (3 + 4), torque scale. The relative pose is that
+            # of body 2 (the world) in body 1's (the trunk's) frame, at the pose being held.
             eq = self.model.eq_data[0]
             eq[:] = 0.0
-            eq[3:6] = qpos[0:3]  # world point held at the trunk origin
-            eq[6:10] = qpos[3:7]
             eq[10] = 1.0
-            # MuJoCo's weld relpose is the pose of body 2 (world) in body 1's frame.
             R = np.empty(9)
             mujoco.mju_quat2Mat(R, qpos[3:7])
             R = R.reshape(3, 3)
