@@ -47,12 +47,12 @@ import proxsuite
 
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.dynamics import discrete_horizon_matrices
+from afmpc.episode import flat_terrain
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.mpc import Horizon, Mpc
 from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
 from afmpc.sim import Simulator
-from afmpc.terrain import Stone, Terrain
 from afmpc.wbc import Wbc
 
 SEED = 7
@@ -72,15 +72,6 @@ def stats(ms: list[float] | np.ndarray) -> dict[str, float]:
         "mean": float(a.mean()),
         "max": float(a.max()),
     }
-
-
-def flat(length_m: float = 20.0) -> Terrain:
-    return Terrain(
-        (
-            Stone(x=length_m / 2, top=0.0, size_x=length_m + 0.4, size_y=1.0, shape="flat"),
-            Stone(x=length_m + 1.0, top=0.0, size_x=1.0, size_y=0.6, shape="flat"),
-        )
-    )
 
 
 def _snapshot(value):
@@ -114,7 +105,7 @@ class Recorder:
 
 
 def height_run(robot: RobotModel):
-    sim = Simulator(flat(), robot)
+    sim = Simulator(flat_terrain(20.0), robot)
     st = sim.state()
     ref = HeightReference(
         p0=st.x[3:6].copy(),
@@ -128,7 +119,7 @@ def height_run(robot: RobotModel):
 
 
 def walk_run(robot: RobotModel):
-    sim = Simulator(flat(), robot)
+    sim = Simulator(flat_terrain(20.0), robot)
     st = sim.state()
     n_steps = int(SIM_S / (5 * min(WALK_DT_CYCLE_S))) + 10
     dts = [WALK_DT_CYCLE_S[i % len(WALK_DT_CYCLE_S)] for i in range(n_steps)]
@@ -297,18 +288,11 @@ def profile(fn, n_updates: int, top: int = 12) -> list[dict]:
 
 
 def mpc_build_pieces(calls, reps: int) -> dict:
-    """Parts of ``Mpc.build`` timed alone on the recorded horizons (medians [us]): the per-step
-    discretization, the stance-input index vector (``foot_input_index`` per stance foot and step, as
-    build does it), the constraint matrix (``np.kron``), against the whole build."""
-    from afmpc.dynamics import NU, foot_input_index
-
+    """The per-step discretization timed alone on the recorded horizons against the whole
+    ``Mpc.build`` (medians [us]); the rest of the build is condensing and the cost."""
     mpc = Mpc()
     cfg = mpc.config
-    rows = cfg.limits.rows()
-    t: dict[str, list[float]] = {
-        k: []
-        for k in ("discrete_horizon_matrices", "stance index vector", "kron constraint matrix", "whole build")
-    }
+    t: dict[str, list[float]] = {k: [] for k in ("discrete_horizon_matrices", "whole build")}
     for i in range(reps):
         x0, hz = calls[i % len(calls)]
         x_lin = np.vstack([x0[None], hz.x_ref[:-1]])
@@ -316,16 +300,10 @@ def mpc_build_pieces(calls, reps: int) -> dict:
         a = c()
         discrete_horizon_matrices(x_lin[:, 2], x_lin[:, 3:6], hz.p_feet, hz.dt, cfg.srb)
         b = c()
-        idx = np.concatenate(
-            [k * NU + foot_input_index(n) for k in range(len(hz.dt)) for n in range(2) if hz.contact[k, n]]
-        )
-        d = c()
-        np.kron(np.eye(idx.size // 5), rows)
-        e = c()
         mpc.build(x0, hz)
-        f = c()
-        for k, dt in zip(t, (b - a, d - b, e - d, f - e), strict=True):
-            t[k].append(dt)
+        d = c()
+        t["discrete_horizon_matrices"].append(b - a)
+        t["whole build"].append(d - b)
     return {k: 1e6 * float(np.median(v)) for k, v in t.items()}
 
 

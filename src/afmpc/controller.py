@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from afmpc.dynamics import foot_input_index
+from afmpc.dynamics import SrbParams, foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
 from afmpc.model import N_LEG, RobotModel, rot_z
@@ -123,6 +123,17 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+
+
+def controller_config(
+    controller: str = "mpc+wbc", mpc_inertia: tuple[float, float, float] | None = None
+) -> ControllerConfig:
+    """Default settings with the two choices the command line exposes: the torque mapping and the
+    MPC rigid body's inertia (diagonal, kg m^2; None: the authors')."""
+    mpc = MpcConfig()
+    if mpc_inertia is not None:
+        mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(mpc_inertia)))
+    return ControllerConfig(controller=controller, mpc=mpc)
 
 
 @dataclass
@@ -351,7 +362,6 @@ class LocomotionController:
         tau = np.zeros(10)
         wbc_ms = 0.0
         wbc_ok = True
-        J = robot.foot_jacobians(q)
         if cfg.controller == "mpc+wbc":
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
             swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
@@ -372,7 +382,9 @@ class LocomotionController:
             if not res.ok:
                 self.wbc_failures += 1
             swing_ff = res.tau
+            J = robot.foot_jacobians(q, update=False)  # the WBC's computeAllTerms filled them
         else:
+            J = robot.foot_jacobians(q)
             Jc = robot.contact_jacobians(q, state.x[2], update=False)
             for foot in np.flatnonzero(stance):
                 cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))

@@ -23,7 +23,7 @@ import numpy as np
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule
-from afmpc.model import RobotModel, pin_to_mj
+from afmpc.model import RobotModel
 from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
 from afmpc.sim import Logger, Simulator
 from afmpc.terrain import Stone, Terrain
@@ -581,9 +581,3 @@ def foothold_errors(
             )
         out.append(entry)
     return out
-
-
-def initial_qpos(sim: Simulator) -> np.ndarray:
-    """MuJoCo qpos of the simulator's standing pose (for renders)."""
-    qpos, _ = pin_to_mj(sim.standing_pose(), np.zeros(16))
-    return qpos

@@ -35,8 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from afmpc.controller import ControllerConfig
-from afmpc.dynamics import SrbParams
+from afmpc.controller import controller_config
 from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are part of this API)
     MODES,
     Landing,
@@ -46,7 +45,6 @@ from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are
     run_walk,
 )
 from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
-from afmpc.mpc import MpcConfig
 from afmpc.terrain import Terrain, generate_course
 
 #: Thread counts of the numerical libraries in the workers: the sweep uses the cores with processes,
@@ -160,15 +158,12 @@ def load_course(task: CourseTask) -> Terrain:
 
 def walk_options(task: CourseTask) -> WalkOptions:
     """The walking options of a task."""
-    mpc = MpcConfig()
-    if task.mpc_inertia is not None:
-        mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(task.mpc_inertia)))
     return WalkOptions(
         mode=task.mode,
         speed_mps=task.speed_mps,
         duration_s=task.duration_s,
         fixed_dt_s=task.fixed_dt_s,
-        controller=ControllerConfig(controller=task.controller, mpc=mpc),
+        controller=controller_config(task.controller, task.mpc_inertia),
     )
 
 

@@ -7,12 +7,9 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from afmpc.controller import CONTROLLERS, ControllerConfig
-from afmpc.dynamics import SrbParams
+from afmpc.controller import controller_config as make_controller_config
 from afmpc.errors import AfmpcError
-from afmpc.mpc import MpcConfig
 from afmpc.sweep import jsonable
 
 
@@ -38,10 +35,8 @@ def _inertia(text: str) -> tuple[float, float, float]:
 
 
 def controller_config(args: argparse.Namespace, controller: str | None = None) -> ControllerConfig:
-    mpc = MpcConfig()
-    if args.mpc_inertia is not None:
-        mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(args.mpc_inertia)))
-    return ControllerConfig(controller=controller or args.controller, mpc=mpc)
+    """The controller options of a command's arguments (``controller`` overrides --controller)."""
+    return make_controller_config(controller or args.controller, args.mpc_inertia)
 
 
 def out_dir(path: Path) -> Path:
