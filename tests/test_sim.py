@@ -126,3 +126,26 @@ def test_logger_round_trip(tmp_path) -> None:
 def test_bad_sim_config_is_rejected(kwargs, field) -> None:
     with pytest.raises(ConfigError, match=field):
         SimConfig(**kwargs)
+
+
+def test_the_goal_is_reached_standing_on_it_not_diving_past_its_line(robot) -> None:
+    """A trunk past the goal line counts only with a foot on the goal platform."""
+    from afmpc.episode import _goal_stop
+    from afmpc.terrain import generate_course
+
+    course = generate_course(5, 3)
+    sim = Simulator(course, robot)
+    stop = _goal_stop(course, margin_m=0.3)
+    goal = course.goal
+    q = sim.standing_pose()
+    assert stop(sim) is None  # on the start platform
+    q_goal = q.copy()
+    q_goal[0] += goal.x_min + 0.35 - course.start_foot_x  # feet 0.35 m onto the goal
+    q_goal[2] += goal.top - course.start.top
+    sim.reset(q_goal)
+    sim.step(np.zeros(10))
+    assert stop(sim) == "reached the goal"
+    q_air = q_goal.copy()
+    q_air[2] += 0.1  # the same place with the feet in the air
+    sim.reset(q_air)
+    assert stop(sim) is None

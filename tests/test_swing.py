@@ -110,7 +110,14 @@ def test_swing_force_is_the_pd_law_of_eq16() -> None:
 
 
 @pytest.mark.parametrize(
-    "kwargs", [dict(apex_m=0.0), dict(apex_m=0.35), dict(kp=(1.0, -1.0, 1.0)), dict(kd=(-1.0, 0.0, 0.0))]
+    "kwargs",
+    [
+        dict(apex_m=0.0),
+        dict(apex_m=0.35),
+        dict(kp=(1.0, -1.0, 1.0)),
+        dict(kd=(-1.0, 0.0, 0.0)),
+        dict(hip_yaw_torque_max_nm=0.0),
+    ],
 )
 def test_bad_swing_config_raises(kwargs) -> None:
     with pytest.raises(ConfigError):
@@ -143,3 +150,22 @@ def test_early_rise_plateau_and_clearance_height() -> None:
         if 0.0 < s < 1.0:
             np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=5e-2)
         np.testing.assert_allclose(a_plus, a_minus, rtol=0, atol=1e-1)
+
+
+def test_a_swinging_hip_yaws_within_its_bound() -> None:
+    """In a walk, a swing leg's hip-yaw torque never passes SwingConfig.hip_yaw_torque_max_nm,
+    and the bound is what holds it (without it the swing hips push harder)."""
+    from dataclasses import replace
+
+    from afmpc.controller import ControllerConfig
+    from afmpc.episode import WalkOptions, run_walk
+
+    def peak(limit: float | None) -> float:
+        ctl = ControllerConfig()
+        ctl = replace(ctl, swing=replace(ctl.swing, hip_yaw_torque_max_nm=limit))
+        _, ep, _ = run_walk(None, WalkOptions(mode="fixed", speed_mps=1.5, duration_s=1.2, controller=ctl))
+        tau, stance = ep.log["tau"], ep.log["stance"].astype(bool)
+        return max(float(np.abs(tau[~stance[:, f], 5 * f]).max()) for f in range(2))
+
+    assert peak(None) > 1.0  # 2.2 N m in this walk, so a 1 N m bound binds
+    assert peak(1.0) <= 1.0 + 1e-9

@@ -79,3 +79,54 @@ def test_plan_controller_shares_its_schedule_with_the_reference(plan, robot):
     new = GaitSchedule(list(schedule.steps))
     ctl.set_schedule(new)
     assert ref.schedule is new
+
+
+def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gain(plan, robot):
+    """Past the plan's end (on the goal platform) a body drifting sideways at dv puts the foot
+    TrackingConfig.feedback_gain_s * dv further out, as on the course (not the policy's 0.03 s)."""
+    from afmpc.sim import RobotState
+
+    ref = PlanReference(plan)
+    ref.schedule = plan_schedule(plan)
+    j = len(plan.step_schedule()) + 1  # two steps past the plan
+    x_end = plan.x[-1]
+
+    def state(vy: float) -> RobotState:
+        x = x_end.copy()
+        x[10] = x_end[10] + vy
+        return RobotState(t=plan.duration, x=x, q=np.zeros(10), qd=np.zeros(10),
+                          q_pin=np.zeros(17), v_pin=np.zeros(16),
+                          contact=np.zeros(2, bool), stone=(None, None))
+
+    still = ref.foothold(j, 0, state(0.0), robot)
+    drift = ref.foothold(j, 0, state(-0.2), robot)
+    T = float(plan.step_schedule()[-1].duration)
+    remaining = ref._t_td[-1] + 2 * T - plan.duration  # two steps of the final period after the end
+    expected = -0.2 * (remaining + T / 2 + ref.config.feedback_gain_s)  # where the body goes + policy
+    assert drift[1] - still[1] == pytest.approx(expected, abs=2e-3)
+
+
+def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
+    """No correction for a body exactly on its plan, even while the plan speeds up (the run-up),
+    and a correction of the body's error carried to touchdown when it is off."""
+    from afmpc.sim import RobotState
+
+    ref = PlanReference(plan)
+    ref.schedule = plan_schedule(plan)
+    steps = plan.step_schedule()
+
+    def state(t: float, dx: float = 0.0, dvx: float = 0.0) -> RobotState:
+        x = plan.interpolate(t)[0].copy()
+        x[3] += dx
+        x[9] += dvx
+        return RobotState(t=t, x=x, q=np.zeros(10), qd=np.zeros(10), q_pin=np.zeros(17),
+                          v_pin=np.zeros(16), contact=np.zeros(2, bool), stone=(None, None))
+
+    for j in range(3):  # the run-up on the start platform, where the plan accelerates most
+        swing = 1 - steps[j].stance
+        t = steps[j].t_start + 0.3 * steps[j].duration
+        assert np.allclose(ref.foothold(j, swing, state(t), robot)[:2], steps[j].swing_target[:2], atol=1e-9)
+        remaining = steps[j].t_start + steps[j].duration - t
+        off = ref.foothold(j, swing, state(t, dx=0.01, dvx=0.1), robot)
+        expected = 0.01 + 0.1 * remaining + ref.config.feedback_gain_s * 0.1
+        assert off[0] - steps[j].swing_target[0] == pytest.approx(expected, abs=1e-9)

@@ -260,7 +260,8 @@ def test_solver_failure_is_a_solver_error():
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [({"mu": -0.1}, "mu"), ({"dt_max_s": 0.01}, "dt_max_s"), ({"goal_steps": 0}, "goal_steps"),
-     ({"speed_mps": float("nan")}, "speed_mps"), ({"runup_steps": 1.5}, "runup_steps")],
+     ({"speed_mps": float("nan")}, "speed_mps"), ({"runup_steps": 1.5}, "runup_steps"),
+     ({"stone_foot_offset_m": 0.09}, "stone_foot_offset_m")],
 )
 def test_bad_option_is_a_one_line_config_error(kwargs, field):
     with pytest.raises(ConfigError, match=f"^TrajOptOptions: '{field}' must be") as exc:

@@ -178,8 +178,11 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
         assert _within_limits(res.u, stance, lim, LIMIT_TOL)  # eq. 13b
         swing = np.setdiff1d(np.arange(10), idx)
         np.testing.assert_array_equal(res.u[swing], u[swing])  # only stance inputs are relaxed
-        # qdd_cmd: in the contact null space, and it realizes the task acceleration exactly.
-        assert np.abs(J @ res.qdd_cmd).max() <= 1e-6
+        # qdd_cmd keeps the stance feet still but for their damped pitch rate (rows 3::5), and it
+        # realizes the task acceleration exactly.
+        a_contact = np.zeros(J.shape[0])
+        a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
+        assert np.abs(J @ res.qdd_cmd - a_contact).max() <= 1e-6
         v_lin, omega = terms.R @ v[0:3], terms.R @ v[3:6]
         acc_des = wbc.task_acceleration(terms.R, terms.p, v_lin, omega, target)
         Jb_qdd = np.r_[terms.R @ res.qdd_cmd[0:3], terms.R @ res.qdd_cmd[3:6]]

@@ -16,13 +16,14 @@ import pinocchio as pin
 from afmpc.dynamics import SrbParams, foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
-from afmpc.model import N_LEG, RobotModel, rot_z
+from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.sim import RobotState
 from afmpc.swing import SwingConfig, swing_force, swing_trajectory
 from afmpc.wbc import BodyTarget, Wbc, WbcConfig
 
 CONTROLLERS = ("mpc", "mpc+wbc")
+HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
 GRAVITY_MPS2 = 9.81
 
 
@@ -406,6 +407,10 @@ class LocomotionController:
             tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15
             if cfg.swing_bias_compensation:
                 tau_sw += swing_ff[joints]
+            if cfg.swing.hip_yaw_torque_max_nm is not None:
+                # the trunk takes it back in yaw, which a line foot on a stone cannot resist
+                lim = cfg.swing.hip_yaw_torque_max_nm
+                tau_sw[HIP_YAW] = np.clip(tau_sw[HIP_YAW], -lim, lim)
             tau[joints] = tau_sw
         tau = np.clip(tau, -robot.tau_max, robot.tau_max)
         info = ControlInfo(

@@ -44,7 +44,8 @@ class WalkOptions:
         plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
             measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
         ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s].
-        success_margin_m: success when the CoM passes the goal platform's near edge by this [m].
+        success_margin_m: success when the CoM passes the goal platform's near edge by this [m]
+            with a foot on the goal platform.
         max_duration_s: hard cap on the simulated time [s].
         controller: controller settings (MPC, WBC, swing).
     """
@@ -308,10 +309,13 @@ class ManualPeriods:
 
 
 def _goal_stop(terrain: Terrain, margin_m: float) -> Callable[[Simulator], str | None]:
+    """The goal is reached when the trunk passes its near edge by ``margin_m`` with a foot on it
+    (a robot diving past the line from the last stone has not reached it)."""
     x_goal = terrain.goal.x_min + margin_m
+    goal = len(terrain.stones) - 1
 
     def stop(sim: Simulator) -> str | None:
-        if sim.data.qpos[0] >= x_goal:
+        if sim.data.qpos[0] >= x_goal and goal in sim.foot_contacts()[1]:
             return "reached the goal"
         return None
 

@@ -55,6 +55,11 @@ class SwingConfig:
         clear_z_m: the apex is at least apex_m above this height [m] (the nominal top plus the
             unknown stone-height error), so the foot clears a stone in between whose true top is
             higher than both endpoints.
+        hip_yaw_torque_max_nm: bound on the swing leg's hip-yaw torque [N m] (None: the motor's).
+            The trunk takes that torque back in yaw, and a line foot on a 4-10 cm stone resists
+            only a few N m before it spins: a swing foot scuffing a stone made its hip yaw push up to
+            20 N m and the robot turned by 1-3 rad on 5 of 100 courses (seeds 2000-2099); with 3 N m
+            none turned by more than 1 rad and 91/100 succeeded (90 without, 88 with 6 N m).
     """
 
     apex_m: float = 0.06
@@ -69,6 +74,7 @@ class SwingConfig:
     descend_start: float = 0.6
     quintic: bool = True
     clear_z_m: float = 0.05
+    hip_yaw_torque_max_nm: float | None = 3.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.apex_m <= 0.3:
@@ -79,6 +85,9 @@ class SwingConfig:
             raise ConfigError("swing phases need 0 < rise_end <= descend_start < 1")
         if min(self.kp) < 0.0 or min(self.kd) < 0.0:
             raise ConfigError("swing gains must be non-negative")
+        lim = self.hip_yaw_torque_max_nm
+        if lim is not None and not lim > 0.0:
+            raise ConfigError(f"swing hip_yaw_torque_max_nm must be > 0 or None, got {lim}")
 
 
 def foothold(

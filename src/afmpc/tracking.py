@@ -179,18 +179,21 @@ class PlanReference:
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            x_plan = self._x_plan(float(self._t_td[step_index]))
             if self.schedule is None:
                 t_td = float(self._t_td[step_index]) + self.settle_s
             else:
                 t_td = self.schedule.step_end(step_index + self._step_offset)
-            # Where the CoM will be at touchdown, against the plan: a body ahead of (or faster than)
-            # the plan needs its foot further ahead to brake, as the policy of eq. 6g would place it.
+            # The body's error against the plan now, carried to touchdown: a body ahead of (or faster
+            # than) the plan needs its foot further ahead to brake, as the policy of eq. 6g would
+            # place it. (Not the body's straight-line prediction against the plan's touchdown state,
+            # which is off by the plan's own acceleration: in the run-up it pulled the footholds of a
+            # robot on its plan back by up to 10 cm, the steps were cut short and the robot ran
+            # 1.60 m/s on average over the stones of 100 courses (seeds 3000-3099) instead of 1.55;
+            # 88 and 87 of them succeeded.)
             remaining = max(t_td - state.t, 0.0)
-            p_td = state.x[3:5] + state.x[9:11] * remaining
-            correction = (p_td - x_plan[3:5]) * cfg.position_gain + cfg.feedback_gain_s * (
-                state.x[9:11] - x_plan[9:11]
-            )
+            x_now = self._x(state.t)
+            e_p, e_v = state.x[3:5] - x_now[3:5], state.x[9:11] - x_now[9:11]
+            correction = (e_p + e_v * remaining) * cfg.position_gain + cfg.feedback_gain_s * e_v
             if self._on_stone[step_index]:
                 target[0] += np.clip(correction[0], -cfg.stone_slack_m, cfg.stone_slack_m)
             else:  # a platform: the whole line foot stays on it
@@ -210,7 +213,14 @@ class PlanReference:
         remaining = max(t_td - state.t, 0.0)
         side = 1.0 if foot == 0 else -1.0
         p = state.x[3:5] + state.x[9:11] * remaining
-        xy = foothold(p + np.array([0.0, side * self._half_width]), state.x[9:11], self._x_end[9:11], T)
+        # with the tracker's velocity gain: the policy's own 0.03 s lets the body drift sideways
+        xy = foothold(
+            p + np.array([0.0, side * self._half_width]),
+            state.x[9:11],
+            self._x_end[9:11],
+            T,
+            feedback_gain_s=self.config.feedback_gain_s,
+        )
         return np.array([xy[0], xy[1], self._targets[-1][2]])
 
 

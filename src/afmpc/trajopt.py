@@ -112,6 +112,11 @@ class TrajOptOptions:
     the centre of pressure at foot_center, 1.5 cm from the stone's rear edge and outside the
     tracker's range on every stone: the MPC sat on that bound and the robot fell behind the plan
     (8 courses: speed down to 0.3 m/s by the 4th stone)."""
+    stone_foot_offset_m: float | None = None
+    """A stepping stone's centre is this far ahead of the foot_center placed on it [m]; None: half
+    the difference of toe and heel, the line foot's middle on the stone centre (0.02 m). Measured
+    on 100 courses (seeds 2000-2099, earlier controller): 0.02 m 92 successes, 0.01 m 92, 0 m 89
+    and 0.05 m/s faster (the ankle over the stone, the toe nearer the next one)."""
     dt_min_s: float = 0.02
     """Lower bound of every dt (eq. 6h)."""
     dt_max_s: float = 0.05
@@ -166,6 +171,13 @@ class TrajOptOptions:
     first_stance_leg: int = 0
     """Stance foot of the first step: 0 = left (the right foot steps first), 1 = right."""
 
+    @property
+    def stone_offset_m(self) -> float:
+        """Where a stepping stone's centre is relative to the foot_center on it, along x [m]."""
+        if self.stone_foot_offset_m is None:
+            return 0.5 * (self.toe_m - self.heel_m)
+        return self.stone_foot_offset_m
+
     def __post_init__(self) -> None:
         def bad(name: str, rule: str) -> ConfigError:
             return ConfigError(f"TrajOptOptions: '{name}' must be {rule} (got {getattr(self, name)})")
@@ -195,6 +207,8 @@ class TrajOptOptions:
                 raise bad(name, ">= 0")
         if self.dt_max_s < self.dt_min_s:
             raise bad("dt_max_s", f">= dt_min_s = {self.dt_min_s}")
+        if self.stone_foot_offset_m is not None and not -self.heel_m < self.stone_foot_offset_m < self.toe_m:
+            raise bad("stone_foot_offset_m", f"inside the foot, in (-{self.heel_m}, {self.toe_m})")
         if self.speed_mps > 3.0:
             raise bad("speed_mps", "<= 3.0 (beyond the model's reach)")
         if self.max_angle_rad > 1.0:
@@ -490,7 +504,7 @@ class TrajOptProblem:
         o = self.options
         d_min, d_max, d_ref = -o.heel_m, o.toe_m, 0.0
         if on_stone and o.stone_cop_half_m is not None:
-            d_ref = 0.5 * (o.toe_m - o.heel_m)
+            d_ref = o.stone_offset_m
             d_min, d_max = d_ref - o.stone_cop_half_m, d_ref + o.stone_cop_half_m
         x, x_next = ca.SX.sym("x", NX), ca.SX.sym("x_next", NX)
         pf, q, u, dt = ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10), ca.SX.sym("u", NU), ca.SX.sym("dt")
@@ -635,7 +649,7 @@ class TrajOptProblem:
             if kind == "stone":
                 # The line foot reaches 0.08 m ahead of foot_center and 0.04 m behind: centring the
                 # foot's middle, not its ankle, on the stone keeps the toe off the next stone.
-                lo[j, 0] = hi[j, 0] = stone.x - 0.5 * (o.toe_m - o.heel_m)
+                lo[j, 0] = hi[j, 0] = stone.x - o.stone_offset_m
             else:
                 lo[j, 0] = stone.x_min + o.heel_m + o.foot_margin_m
                 hi[j, 0] = stone.x_max - o.toe_m - o.foot_margin_m

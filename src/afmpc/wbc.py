@@ -4,9 +4,10 @@ Each tick:
 
 1. the CoM position + orientation task gets a desired acceleration from the PD law of eq. 11;
 2. ``qdd_cmd`` follows from the task-space projection of the MIT WBC (paper ref. [16]): the body
-   task is projected into the null space of the stance-foot contact constraints (and of the swing
-   feet's planned accelerations, when given) with dynamically consistent pseudo-inverses (the
-   contact Jacobian's time derivative is neglected, as in the paper);
+   task is projected into the null space of the stance-foot contact constraints (a stance foot
+   keeps still, its pitch rate damped) and of the swing feet's planned accelerations (when given)
+   with dynamically consistent pseudo-inverses (the contact Jacobian's time derivative is
+   neglected, as in the paper);
 3. the QP of eq. 12-13 finds the smallest relaxations (dqdd (16), du (5 per stance foot)) that make
    the floating-base rows of the equation of motion hold with the MPC input u, inside the contact
    limits and the stance legs' torque limits;
@@ -48,6 +49,12 @@ class WbcConfig:
         damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
         limits: contact limits the relaxed input u + du must respect (eq. 13b).
         eps_abs: ProxQP absolute tolerance; max_iter: its iteration limit (a 1 kHz loop cannot wait).
+        kd_foot_pitch: damping of a stance foot's pitch rate [1/s]: its contact task asks for the
+            angular acceleration -kd * omega_pitch instead of 0. A line foot that lands rotating on a
+            stone 4-10 cm long touches it at one edge; with a zero-acceleration contact task nothing
+            stops the rotation, the foot rolls over the edge and slides off (measured: 37/50 courses
+            of seeds 1000-1049 and 83/100 of seeds 2000-2099 without, 43/50 and 92/100 with 100;
+            30 and 300 gave 42/50 and 41/50). Only damping: a tilted stone's surface is unknown.
     """
 
     kp_pos: tuple[float, float, float] = (100.0, 100.0, 100.0)
@@ -61,6 +68,7 @@ class WbcConfig:
     limits: ContactLimits = field(default_factory=ContactLimits)
     eps_abs: float = 1e-6
     max_iter: int = 200
+    kd_foot_pitch: float = 100.0
 
     def __post_init__(self) -> None:
         for name in ("kp_pos", "kd_pos", "kp_ori", "kd_ori"):
@@ -68,6 +76,8 @@ class WbcConfig:
                 raise ConfigError(f"WBC {name} needs 3 non-negative gains")
         if min(self.w_qdd_base, self.w_qdd_joint, self.w_du) <= 0.0:
             raise ConfigError("WBC weights must be > 0")
+        if self.kd_foot_pitch < 0.0:
+            raise ConfigError(f"WBC kd_foot_pitch must be >= 0, got {self.kd_foot_pitch}")
 
 
 @dataclass(frozen=True)
@@ -226,13 +236,19 @@ class Wbc:
         bias = np.zeros(6)
         bias[:3] = R @ _cross(omega_b, v_lin_b)  # Jdot_b v: the trunk origin's velocity-product term
         acc_des = self.task_acceleration(R, p, v_lin, omega, target)
-        # Task-space projection (MIT WBC): contact constraints first (qdd_0 = 0, Jdot_c neglected),
-        # then the swing feet's planned accelerations, then the body task in what is left. The
+        # Task-space projection (MIT WBC): contact constraints first (feet at rest but for the damped
+        # pitch rate, Jdot_c neglected), then the swing feet's planned accelerations, then the body
+        # task in what is left. The
         # swing task lets eq. 14 anticipate the reaction of the swinging legs on the trunk.
         N = np.eye(NV)
-        if stance:
-            N -= _dc_pinv(Jc, M_inv, cfg.damping) @ Jc
         qdd_cmd = np.zeros(NV)
+        if stance:
+            Jc_bar = _dc_pinv(Jc, M_inv, cfg.damping)
+            N -= Jc_bar @ Jc
+            if cfg.kd_foot_pitch > 0.0:  # rows 3::5: each stance foot's pitch (contact_jacobians)
+                a_c = np.zeros(Jc.shape[0])
+                a_c[3::5] = -cfg.kd_foot_pitch * (Jc[3::5] @ v)
+                qdd_cmd = Jc_bar @ a_c
         if swing_acc:
             feet = sorted(swing_acc)
             Js = Jc_all[feet].reshape(-1, NV)
