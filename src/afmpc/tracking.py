@@ -43,7 +43,9 @@ class TrackingConfig:
             foothold (1: the foot keeps its planned offset from the actual body).
         stone_slack_m: largest correction along x on a stepping stone [m].
         platform_slack_m: largest correction along x on a platform [m] (the foot stays on it).
-        lateral_slack_m: largest sideways correction [m].
+        lateral_slack_m: largest sideways correction [m]. The stones are 0.6 m wide: 0.10 instead
+            of 0.05 caught more sideways drifts (seeds 2000-2099: 94 instead of 91 successes,
+            seeds 3000-3099: 90 instead of 87).
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
         cop_stone_margin: share of the nominal stone's half length the centre of pressure may use
             (true stones are 0.04-0.10 m; the nominal map says 0.07 m). 0.4 (+-1.4 cm) keeps it on
@@ -56,7 +58,7 @@ class TrackingConfig:
     position_gain: float = 1.0
     stone_slack_m: float = 0.015
     platform_slack_m: float = 0.10
-    lateral_slack_m: float = 0.05
+    lateral_slack_m: float = 0.10
     min_width_m: float = 0.04
     cop_stone_margin: float = 0.4
 
