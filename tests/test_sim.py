@@ -69,17 +69,22 @@ def test_held_trunk_legs_hang_free(robot, terrain: Terrain) -> None:
     np.testing.assert_allclose(st.q[5:], mirror * st.q[:5], atol=1e-6)
 
 
+def _unpowered_fall(sim: Simulator, ticks: int) -> str | None:
+    """Step with zero torques until the fall detector speaks (its reason) or ``ticks`` pass (None)."""
+    for _ in range(ticks):
+        sim.step(np.zeros(10))
+        reason = sim.fall_reason()
+        if reason:
+            return reason
+    return None
+
+
 def test_unpowered_robot_dropped_on_the_platform_falls(robot, terrain: Terrain) -> None:
     sim = Simulator(terrain, robot)
     q = sim.standing_pose()
     q[2] += 0.05
     sim.reset(q)
-    reason = None
-    for _ in range(3000):
-        sim.step(np.zeros(10))
-        reason = sim.fall_reason()
-        if reason:
-            break
+    reason = _unpowered_fall(sim, 3000)
     assert reason is not None
     assert "too low" in reason or "non-foot contact" in reason or "tilted" in reason
 
@@ -97,13 +102,7 @@ def test_a_foot_on_the_floor_is_a_fall(robot) -> None:
     q[0] += 0.9  # the feet beyond the platform's front edge (x = 1.2)
     q[2] += 0.02
     sim.reset(q)
-    reason = None
-    for _ in range(2000):
-        sim.step(np.zeros(10))
-        reason = sim.fall_reason()
-        if reason:
-            break
-    assert reason is not None
+    assert _unpowered_fall(sim, 2000) is not None
 
 
 def test_logger_round_trip(tmp_path) -> None:

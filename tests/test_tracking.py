@@ -7,9 +7,16 @@ import pytest
 
 from afmpc.controller import ControllerConfig, LocomotionController, StepTiming
 from afmpc.gait import GaitSchedule, Step
+from afmpc.sim import RobotState
 from afmpc.terrain import generate_course
 from afmpc.tracking import PlanReference, plan_schedule
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
+
+
+def _body_state(t: float, x: np.ndarray) -> RobotState:
+    """Feedback with trunk state x at time t (the footholds read only t and x)."""
+    return RobotState(t=t, x=x, q=np.zeros(10), qd=np.zeros(10), q_pin=np.zeros(17),
+                      v_pin=np.zeros(16), contact=np.zeros(2, bool), stone=(None, None))
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +91,6 @@ def test_plan_controller_shares_its_schedule_with_the_reference(plan, robot):
 def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gain(plan, robot):
     """Past the plan's end (on the goal platform) a body drifting sideways at dv puts the foot
     TrackingConfig.feedback_gain_s * dv further out, as on the course (not the policy's 0.03 s)."""
-    from afmpc.sim import RobotState
-
     ref = PlanReference(plan)
     ref.schedule = plan_schedule(plan)
     j = len(plan.step_schedule()) + 1  # two steps past the plan
@@ -94,9 +99,7 @@ def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gai
     def state(vy: float) -> RobotState:
         x = x_end.copy()
         x[10] = x_end[10] + vy
-        return RobotState(t=plan.duration, x=x, q=np.zeros(10), qd=np.zeros(10),
-                          q_pin=np.zeros(17), v_pin=np.zeros(16),
-                          contact=np.zeros(2, bool), stone=(None, None))
+        return _body_state(plan.duration, x)
 
     still = ref.foothold(j, 0, state(0.0), robot)
     drift = ref.foothold(j, 0, state(-0.2), robot)
@@ -109,8 +112,6 @@ def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gai
 def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
     """No correction for a body exactly on its plan, even while the plan speeds up (the run-up),
     and a correction of the body's error carried to touchdown when it is off."""
-    from afmpc.sim import RobotState
-
     ref = PlanReference(plan)
     ref.schedule = plan_schedule(plan)
     steps = plan.step_schedule()
@@ -119,8 +120,7 @@ def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
         x = plan.interpolate(t)[0].copy()
         x[3] += dx
         x[9] += dvx
-        return RobotState(t=t, x=x, q=np.zeros(10), qd=np.zeros(10), q_pin=np.zeros(17),
-                          v_pin=np.zeros(16), contact=np.zeros(2, bool), stone=(None, None))
+        return _body_state(t, x)
 
     for j in range(3):  # the run-up on the start platform, where the plan accelerates most
         swing = 1 - steps[j].stance
