@@ -130,3 +130,40 @@ def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
         off = ref.foothold(j, swing, state(t, dx=0.01, dvx=0.1), robot)
         expected = 0.01 + 0.1 * remaining + ref.config.feedback_gain_s * 0.1
         assert off[0] - steps[j].swing_target[0] == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot):
+    """A swing foot still in the air after its step ends keeps the target its swing ended at (the
+    foothold correction follows the body, which runs past the plan, and would slide the foot along
+    the stone) and comes down from it at SwingConfig.descend_mps."""
+    ref = PlanReference(plan)
+    schedule = plan_schedule(plan)
+    ref.schedule = schedule
+    ctl = LocomotionController(robot, schedule, ref)
+    j = next(l for l in range(len(ref._on_stone)) if ref._on_stone[l])  # lands on a stepping stone
+    foot = int(schedule.steps[j].swing_foot)
+    t_end = schedule.step_end(j)
+    p_feet = np.zeros((2, 3))
+
+    def state(t: float, dx: float) -> RobotState:
+        x = plan.interpolate(t)[0].copy()
+        x[3] += dx
+        return _body_state(t, x)
+
+    def swing_ref(t: float, dx: float) -> np.ndarray:
+        phase = schedule.phase_at(t)
+        scheduled = np.array(phase.step.contact)
+        stance = scheduled.copy()
+        stance[foot] = False  # in the air
+        return ctl._swing_references(state(t, dx), phase, scheduled, stance, p_feet)[foot][0]
+
+    t_last = t_end - 1e-3
+    swing_ref(t_last, 0.0)  # the swing's last tick
+    target = ref.foothold(j, foot, state(t_last, 0.0), robot)
+    late_s, ahead_m = 0.03, 0.05
+    p_des = swing_ref(t_end + late_s, ahead_m)  # late, with the body 5 cm ahead of the plan
+    moved = ref.foothold(j, foot, state(t_end + late_s, ahead_m), robot)
+    assert abs(moved[0] - target[0]) > 0.01  # what the correction would do now
+    np.testing.assert_allclose(p_des[:2], target[:2], atol=1e-12)
+    descend = ctl.config.swing.descend_mps
+    assert p_des[2] == pytest.approx(target[2] - descend * late_s, abs=1e-9)

@@ -174,6 +174,7 @@ class LocomotionController:
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
+        self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self.mpc_failures = 0
         self.wbc_failures = 0
@@ -315,9 +316,16 @@ class LocomotionController:
             p0 = self._liftoff.setdefault(key, p_feet[foot].copy())
             # A scheduled stance foot still in the air is late: it aims where its swing should have
             # ended, the foothold of the previous step, and keeps descending to find the stone.
+            # It keeps the target its swing ended at: the foothold correction follows the body,
+            # which is past the plan after the planned touchdown, and would slide the foot along.
             late = bool(scheduled[foot])
             landing_step = phase.step_index - 1 if late else phase.step_index
-            p1 = self.reference.foothold(landing_step, foot, state, self.robot)
+            land = (landing_step, foot)
+            if late and land in self._landing:
+                p1 = self._landing[land]
+            else:
+                p1 = self.reference.foothold(landing_step, foot, state, self.robot)
+                self._landing[land] = p1
             T = phase.step.duration_s
             if late:
                 p_des = p1.copy()
