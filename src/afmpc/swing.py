@@ -45,7 +45,13 @@ class SwingConfig:
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
             flat walking at 1.5 m/s ran 1.592 m/s with 0.03 (+6 %), 1.564 with 0.06, 1.541 with 0.1.
-        descend_mps: speed at which a late foot keeps descending to find its stone [m/s].
+        descend_mps: speed at which a late foot keeps descending to find its stone [m/s]. A swing
+            ends at rest at the nominal top, and a true top up to 5 cm lower was found 50-80 ms
+            late with 0.5 m/s; the other foot, held down meanwhile, then lifted off at an advanced
+            swing phase and was pulled forward low over its stone's edge. With 1.0 the optimized
+            mode crossed 48/50 courses (seeds 1000-1049), 98/100 (2000-2099) and 95/100
+            (3000-3099); with 0.5 44/50 and 94/100 on the first two, with 1.5 48/50, 97/100,
+            95/100.
         rise_end, descend_start: phases at which the foot reaches and leaves the apex height (see
             ``swing_trajectory``): 0.4 and 0.6 put the foot at > 80 % of its rise by s = 0.3, so the
             toe clears the rear edge of a higher stone in between (kd 35: 24/32 with 0.5/0.5 and the
@@ -69,7 +75,7 @@ class SwingConfig:
     kp_foot: tuple[float, float, float] = (0.0, 8.0, 30.0)
     kd_foot: tuple[float, float, float] = (0.0, 0.3, 1.0)
     feedback_gain_s: float = 0.1
-    descend_mps: float = 0.5
+    descend_mps: float = 1.0
     rise_end: float = 0.4
     descend_start: float = 0.6
     quintic: bool = True
