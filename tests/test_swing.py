@@ -169,3 +169,35 @@ def test_a_swinging_hip_yaws_within_its_bound() -> None:
 
     assert peak(None) > 1.0  # 2.2 N m in this walk, so a 1 N m bound binds
     assert peak(1.0) <= 1.0 + 1e-9
+
+
+def test_the_foot_moves_back_while_it_rises_then_swings_from_there() -> None:
+    """back_m: during the vertical part the foot moves back_m against the direction of travel
+    (the toe leaves the edge of the stone ahead), ends as before, and the derivatives still are
+    those of the position (central differences, h = 1 us)."""
+    back, vf = 0.02, 0.25
+    kw = dict(rise_end=0.4, descend_start=0.6, quintic=True, back_m=back)
+    d = (P1[:2] - P0[:2]) / np.linalg.norm(P1[:2] - P0[:2])
+    p, v, _ = swing_trajectory(P0, P1, T, vf, APEX, vf, **kw)
+    np.testing.assert_allclose(p[:2], P0[:2] - back * d, atol=1e-15)
+    np.testing.assert_allclose(v[:2], 0.0, atol=1e-12)
+    for s, p_end in ((0.0, P0), (1.0, P1)):
+        p, v, _ = swing_trajectory(P0, P1, T, s, APEX, vf, **kw)
+        np.testing.assert_allclose(p, p_end, atol=1e-15)
+        np.testing.assert_allclose(v, 0.0, atol=1e-15)
+    plain = swing_trajectory(P0, P1, T, 0.1, APEX, vf, **{**kw, "back_m": 0.0})[0]
+    moved = swing_trajectory(P0, P1, T, 0.1, APEX, vf, **kw)[0]
+    assert moved[2] == pytest.approx(plain[2])  # the same rise
+    assert np.dot(moved[:2] - P0[:2], d) < -0.001  # already going back
+    h = 1e-6
+    for s in np.linspace(0.01, 0.99, 40):
+        _, v, a = swing_trajectory(P0, P1, T, s, APEX, vf, **kw)
+        ds = h / T
+        p_plus, v_plus, _ = swing_trajectory(P0, P1, T, s + ds, APEX, vf, **kw)
+        p_minus, v_minus, _ = swing_trajectory(P0, P1, T, s - ds, APEX, vf, **kw)
+        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=5e-2)
+    with pytest.raises(ConfigError):
+        swing_trajectory(P0, P1, T, 0.1, APEX, 0.0, back_m=back)
+    with pytest.raises(ConfigError):
+        SwingConfig(liftoff_back_m=-0.01)

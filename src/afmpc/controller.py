@@ -335,7 +335,7 @@ class LocomotionController:
                 sw = cfg.swing
                 out[foot] = swing_trajectory(
                     p0, p1, T, phase.phase, sw.apex_m, sw.vertical_fraction,
-                    sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m,
+                    sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,
                 )
         return out
 

@@ -66,6 +66,12 @@ class SwingConfig:
             only a few N m before it spins: a swing foot scuffing a stone made its hip yaw push up to
             20 N m and the robot turned by 1-3 rad on 5 of 100 courses (seeds 2000-2099); with 3 N m
             none turned by more than 1 rad and 91/100 succeeded (90 without, 88 with 6 N m).
+        liftoff_back_m: the foot moves this far back while it rises from its stone [m] (see
+            ``swing_trajectory``'s back_m). A foot that stood near its stone's front edge, toe
+            down, caught the rear edge of a higher stone ahead with its toe as it rose (most of the
+            remaining off-top touchdowns). 0.02: 99, 95 and 97 successes on the 100 courses of
+            seeds 2000-2099, 3000-3099 and 4000-4099 (0: 98, 95, 95; 0.04: 95, 96 on the first
+            two) -- a small gain, within the spread of these runs, for a rule that costs nothing.
     """
 
     apex_m: float = 0.06
@@ -81,6 +87,7 @@ class SwingConfig:
     quintic: bool = True
     clear_z_m: float = 0.05
     hip_yaw_torque_max_nm: float | None = 3.0
+    liftoff_back_m: float = 0.02
 
     def __post_init__(self) -> None:
         if not 0.0 < self.apex_m <= 0.3:
@@ -91,6 +98,8 @@ class SwingConfig:
             raise ConfigError("swing phases need 0 < rise_end <= descend_start < 1")
         if min(self.kp) < 0.0 or min(self.kd) < 0.0:
             raise ConfigError("swing gains must be non-negative")
+        if not 0.0 <= self.liftoff_back_m <= 0.1:
+            raise ConfigError(f"swing liftoff_back_m must be in [0, 0.1] m, got {self.liftoff_back_m}")
         lim = self.hip_yaw_torque_max_nm
         if lim is not None and not lim > 0.0:
             raise ConfigError(f"swing hip_yaw_torque_max_nm must be > 0 or None, got {lim}")
@@ -151,6 +160,7 @@ def swing_trajectory(
     descend_start: float = 0.5,
     quintic: bool = False,
     clear_z: float = -np.inf,
+    back_m: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Foot position, velocity and acceleration at phase s in [0, 1] of a swing from p0 to p1.
 
@@ -167,14 +177,27 @@ def swing_trajectory(
         quintic: smootherstep instead of smoothstep for every segment, so that the acceleration is
             continuous (zero at the ends of each segment) and can be fed forward.
         clear_z: lowest apex base [m], e.g. the highest top an unknown stone in between may have.
+        back_m: while the foot only rises, it also moves this far back, against the direction
+            from p0 to p1 [m] (needs vertical_fraction > 0), and the horizontal motion starts
+            from there.
     """
+    if back_m > 0.0 and vertical_fraction <= 0.0:
+        raise ConfigError("a swing's back_m needs a vertical_fraction > 0")
     s = min(max(s, 0.0), 1.0)
     T = duration_s
     step = _quintic if quintic else _cubic
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     p, v, a = np.empty(3), np.empty(3), np.empty(3)
+    # lift-off point moved back against the direction of travel
+    d = p1[:2] - p0[:2]
+    n = float(np.linalg.norm(d))
+    back = p0[:2] - (back_m / n) * d if back_m > 0.0 and n > 1e-9 else p0[:2]
+    lo, hi = vertical_fraction, 1.0 - vertical_fraction
     for i in range(2):
-        p[i], v[i], a[i] = _segment(p0[i], p1[i], vertical_fraction, 1.0 - vertical_fraction, s, T, step)
+        if back_m > 0.0 and s < lo:
+            p[i], v[i], a[i] = _segment(p0[i], back[i], 0.0, lo, s, T, step)
+        else:
+            p[i], v[i], a[i] = _segment(back[i], p1[i], lo, hi, s, T, step)
     top = max(p0[2], p1[2], clear_z) + apex_m
     if s < 0.5 * (rise_end + descend_start):
         p[2], v[2], a[2] = _segment(p0[2], top, 0.0, rise_end, s, T, step)
