@@ -117,6 +117,8 @@ def test_swing_force_is_the_pd_law_of_eq16() -> None:
         dict(kp=(1.0, -1.0, 1.0)),
         dict(kd=(-1.0, 0.0, 0.0)),
         dict(hip_yaw_torque_max_nm=0.0),
+        dict(liftoff_back_m=0.2),
+        dict(liftoff_back_m=0.02, vertical_fraction=0.0),
     ],
 )
 def test_bad_swing_config_raises(kwargs) -> None:

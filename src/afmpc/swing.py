@@ -100,6 +100,8 @@ class SwingConfig:
             raise ConfigError("swing gains must be non-negative")
         if not 0.0 <= self.liftoff_back_m <= 0.1:
             raise ConfigError(f"swing liftoff_back_m must be in [0, 0.1] m, got {self.liftoff_back_m}")
+        if self.liftoff_back_m > 0.0 and self.vertical_fraction <= 0.0:
+            raise ConfigError("swing liftoff_back_m > 0 needs a vertical_fraction > 0 to move back in")
         lim = self.hip_yaw_torque_max_nm
         if lim is not None and not lim > 0.0:
             raise ConfigError(f"swing hip_yaw_torque_max_nm must be > 0 or None, got {lim}")
