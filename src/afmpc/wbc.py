@@ -238,7 +238,7 @@ class Wbc:
         acc_des = self.task_acceleration(R, p, v_lin, omega, target)
         # Task-space projection (MIT WBC): contact constraints first (feet at rest but for the damped
         # pitch rate, Jdot_c neglected), then the swing feet's planned accelerations, then the body
-        # task in what is left. The
+        # task in what is left; each task corrects what the ones before it already command. The
         # swing task lets eq. 14 anticipate the reaction of the swinging legs on the trunk.
         N = np.eye(NV)
         qdd_cmd = np.zeros(NV)
@@ -254,7 +254,8 @@ class Wbc:
             Js = Jc_all[feet].reshape(-1, NV)
             JsN = Js @ N
             Js_bar = _dc_pinv(JsN, M_inv, cfg.damping)
-            qdd_cmd = Js_bar @ np.concatenate([swing_acc[f] for f in feet])
+            a_s = np.concatenate([swing_acc[f] for f in feet])
+            qdd_cmd = qdd_cmd + Js_bar @ (a_s - Js @ qdd_cmd)
             N = N - Js_bar @ JsN
         JbN = Jb @ N
         qdd_cmd = qdd_cmd + _dc_pinv(JbN, M_inv, cfg.damping) @ (acc_des - bias - Jb @ qdd_cmd)
