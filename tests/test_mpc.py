@@ -25,6 +25,7 @@ import osqp
 import pytest
 from scipy import sparse
 
+from afmpc.contact import ContactLimits
 from afmpc.dynamics import (
     NU,
     NX,
@@ -38,7 +39,7 @@ from afmpc.dynamics import (
 )
 from afmpc.errors import AfmpcError, ConfigError, SolverError
 from afmpc.model import rot_z
-from afmpc.mpc import ContactLimits, Horizon, Mpc, MpcConfig
+from afmpc.mpc import Horizon, Mpc, MpcConfig
 
 SEED = 20261213
 K = 10

@@ -7,10 +7,10 @@ import pytest
 
 from afmpc.controller import ControllerConfig, LocomotionController, StepTiming
 from afmpc.gait import GaitSchedule, Step
-from afmpc.sim import RobotState
 from afmpc.terrain import generate_course
 from afmpc.tracking import PlanReference, plan_schedule
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
+from afmpc.types import RobotState
 
 
 def _body_state(t: float, x: np.ndarray) -> RobotState:

@@ -11,16 +11,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from afmpc.contact import ContactLimits
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import GaitSchedule
 from afmpc.model import FOOT_SITES, L_SELECT, N_LEG, RobotModel, rot_z, rpy_from_matrix
-from afmpc.mpc import ContactLimits
 from afmpc.reference import HeightReference
 from afmpc.sim import Simulator
 from afmpc.terrain import Stone, Terrain
-from afmpc.wbc import BodyTarget, Wbc, WbcConfig
+from afmpc.types import BodyTarget
+from afmpc.wbc import Wbc, WbcConfig
 
 SEED = 4242
 PATTERNS = ((True, True), (True, False), (False, True))

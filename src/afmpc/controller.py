@@ -18,9 +18,9 @@ from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
-from afmpc.sim import RobotState
 from afmpc.swing import SwingConfig, swing_force, swing_trajectory
-from afmpc.wbc import BodyTarget, Wbc, WbcConfig
+from afmpc.types import BodyTarget, RobotState
+from afmpc.wbc import Wbc, WbcConfig
 
 CONTROLLERS = ("mpc", "mpc+wbc")
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints

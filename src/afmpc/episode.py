@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from afmpc.contact import foot_geometry
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule
@@ -406,9 +407,7 @@ def touchdowns(log: dict[str, np.ndarray]) -> list[dict]:
     return out
 
 
-#: The line foot's extent about its centre [m] and the overlap with a stone top that counts as on it.
-FOOT_HEEL_M = 0.04
-FOOT_TOE_M = 0.08
+#: The overlap of the line foot with a stone top that counts as standing on it [m].
 MIN_OVERLAP_M = 0.01
 
 
@@ -419,7 +418,8 @@ def _on_stone(terrain: Terrain, td: dict) -> bool:
         return False
     stone = terrain.stones[s]
     x = td["p"][0]
-    overlap = min(x + FOOT_TOE_M, stone.x_max) - max(x - FOOT_HEEL_M, stone.x_min)
+    foot = foot_geometry()
+    overlap = min(x + foot.toe_m, stone.x_max) - max(x - foot.heel_m, stone.x_min)
     return bool(overlap >= MIN_OVERLAP_M)
 
 

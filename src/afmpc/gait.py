@@ -13,12 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP
 from afmpc.errors import ConfigError
 
-#: Sampling steps per stance (and per swing) phase.
-KNOTS_PER_STEP = 5
-DT_MIN_S = 0.02
-DT_MAX_S = 0.05
 BOTH = (True, True)
 #: Slack on the dt bounds for periods that come from a solver (IPOPT keeps bounds to ~1e-8).
 _DT_TOL_S = 1e-6

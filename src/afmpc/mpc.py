@@ -16,85 +16,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import proxsuite
 
+from afmpc.contact import ContactLimits, patch_cop_rows
 from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
 from afmpc.errors import ConfigError, SolverError
 
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
 DEFAULT_Q = (850.0, 600.0, 250.0, 300.0, 300.0, 350.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-_INF = 1e20
 _EPS_INFEASIBLE = 1e-9
-_ROW_COP_TOE, _ROW_COP_HEEL, _COL_FZ = 5, 6, 2  # in ContactLimits.rows
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-
-
-@dataclass(frozen=True)
-class ContactLimits:
-    """Limits on one stance foot's 5-D input (eq. 9b-9c and the line foot).
-
-    Attributes:
-        mu: friction coefficient of the pyramid |F_x|, |F_y| <= mu F_z (world axes).
-        f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min).
-        toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m]; the ground's pitching
-            moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
-        yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z: the yaw moment friction can give,
-            here that of the line foot's two ends (toe and heel, 0.12 m apart) sliding sideways in
-            opposite directions, so half the foot length.
-        cop_margin: fraction of the toe and heel lengths the centre of pressure may use; 1 allows
-            it at the very edge, where any disturbance tips the foot.
-    """
-
-    mu: float = 0.5
-    f_min_n: float = 1.0
-    f_max_n: float = 500.0
-    toe_m: float = 0.08
-    heel_m: float = 0.04
-    yaw_moment_arm_m: float = 0.06
-    cop_margin: float = 0.7
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.mu <= 2.0:
-            raise ConfigError(f"mu must be in (0, 2], got {self.mu}")
-        if not 0.0 < self.f_min_n < self.f_max_n:
-            raise ConfigError(f"force bounds need 0 < f_min_n < f_max_n, got {self.f_min_n}, {self.f_max_n}")
-        if self.toe_m <= 0.0 or self.heel_m <= 0.0 or self.yaw_moment_arm_m < 0.0:
-            raise ConfigError("toe_m and heel_m must be > 0 and yaw_moment_arm_m >= 0")
-        if not 0.0 <= self.cop_margin <= 1.0:
-            raise ConfigError(f"cop_margin must be in [0, 1], got {self.cop_margin}")
-
-    def cop_interval(self) -> tuple[float, float]:
-        """Where the centre of pressure may be along the foot [m] (heel side negative)."""
-        return -self.cop_margin * self.heel_m, self.cop_margin * self.toe_m
-
-    def rows(self, cop: tuple[float, float] | None = None) -> np.ndarray:
-        """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`.
-
-        ``cop`` = (d_min, d_max): the centre of pressure's range along the foot [m] relative to the
-        foot centre; the default is the whole foot shrunk by ``cop_margin``. A foot on a stone
-        shorter than the foot gets the stone's range. A centre of pressure d gives M_y = -d F_z.
-        """
-        mu, mz = self.mu, self.mu * self.yaw_moment_arm_m
-        d_min, d_max = self.cop_interval() if cop is None else cop
-        toe, heel = d_max, -d_min
-        return np.array(
-            [
-                [1.0, 0.0, -mu, 0.0, 0.0],  # F_x - mu F_z <= 0
-                [-1.0, 0.0, -mu, 0.0, 0.0],  # -F_x - mu F_z <= 0
-                [0.0, 1.0, -mu, 0.0, 0.0],
-                [0.0, -1.0, -mu, 0.0, 0.0],
-                [0.0, 0.0, 1.0, 0.0, 0.0],  # F_z in [f_min, f_max], or [0, 0] in swing
-                [0.0, 0.0, -toe, -1.0, 0.0],  # -M_y - toe F_z <= 0
-                [0.0, 0.0, -heel, 1.0, 0.0],  # M_y - heel F_z <= 0
-                [0.0, 0.0, -mz, 0.0, 1.0],
-                [0.0, 0.0, -mz, 0.0, -1.0],
-            ]
-        )
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper bounds (9,) of :meth:`rows` for a stance foot."""
-        lo = np.full(9, -_INF)
-        hi = np.zeros(9)
-        lo[4], hi[4] = self.f_min_n, self.f_max_n
-        return lo, hi
 
 
 @dataclass(frozen=True)
@@ -280,13 +209,8 @@ class Mpc:
         contact = np.asarray(horizon.contact, bool)
         active, C, lo, hi = self._pattern(contact)
         if horizon.cop is not None:
-            # Only the two centre-of-pressure rows of each stance foot depend on its range (their
-            # F_z coefficients, see ContactLimits.rows): patch them in a copy of the cached matrix.
-            C = C.copy()
-            for j, (i, n) in enumerate(zip(*np.nonzero(contact), strict=True)):
-                d_min, d_max = horizon.cop[i, n]
-                C[9 * j + _ROW_COP_TOE, 5 * j + _COL_FZ] = -d_max
-                C[9 * j + _ROW_COP_HEEL, 5 * j + _COL_FZ] = d_min
+            stance = zip(*np.nonzero(contact), strict=True)
+            C = patch_cop_rows(C, [(j, horizon.cop[i, n]) for j, (i, n) in enumerate(stance)])
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
         Sz = Su[:, active]
         QSz = self._q_bar[:, None] * Sz

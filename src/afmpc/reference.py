@@ -15,9 +15,8 @@ import numpy as np
 
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel, rot_z
-from afmpc.sim import RobotState
 from afmpc.swing import foothold
-from afmpc.wbc import BodyTarget
+from afmpc.types import BodyTarget, RobotState
 
 
 @dataclass(frozen=True)

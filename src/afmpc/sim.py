@@ -18,6 +18,7 @@ from afmpc.model import FOOT_GEOMS, ROOT_JOINT, TRUNK_BODY, RobotModel, mj_to_pi
 from afmpc.model import rpy_from_matrix as _rpy
 from afmpc.scene import build_spec
 from afmpc.terrain import Terrain
+from afmpc.types import RobotState
 
 
 @dataclass(frozen=True)
@@ -52,20 +53,6 @@ class SimConfig:
     @property
     def substeps(self) -> int:
         return round(self.control_dt_s / self.physics_dt_s)
-
-
-@dataclass
-class RobotState:
-    """Feedback the controllers see, at one control tick."""
-
-    t: float
-    x: np.ndarray  # (12,) [roll, pitch, yaw, p_c, omega world, pdot_c]
-    q: np.ndarray  # (10,) joint angles [rad]
-    qd: np.ndarray  # (10,) joint rates [rad/s]
-    q_pin: np.ndarray  # (17,) Pinocchio configuration
-    v_pin: np.ndarray  # (16,) Pinocchio velocity
-    contact: np.ndarray  # (2,) bool, foot touching a stone
-    stone: tuple[int | None, int | None]  # stone index under each foot contact, None if no contact
 
 
 @dataclass

@@ -12,14 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmpc.contact import foot_geometry
 from afmpc.controller import LocomotionController
-from afmpc.episode import FOOT_HEEL_M, FOOT_TOE_M
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.plan import Plan
-from afmpc.sim import RobotState
 from afmpc.swing import foothold
-from afmpc.wbc import BodyTarget
+from afmpc.types import BodyTarget, RobotState
 
 #: A platform foothold keeps the whole line foot this far inside the platform's edges [m].
 FOOT_MARGIN_M = 0.01
@@ -93,10 +92,11 @@ class PlanReference:
                 self._stance_stone.append(None)
         terrain = plan.terrain()
         margin = FOOT_MARGIN_M
+        foot = foot_geometry()
         self._platform_x = []
         for l in range(len(steps)):
             stone = terrain.stones[int(stones[l])]
-            self._platform_x.append((stone.x_min + FOOT_HEEL_M + margin, stone.x_max - FOOT_TOE_M - margin))
+            self._platform_x.append((stone.x_min + foot.heel_m + margin, stone.x_max - foot.toe_m - margin))
         self._targets = np.array([s.swing_target for s in steps])  # (S, 3) landing of step l's swing
         self._swing_foot = np.array([1 - s.stance for s in steps])
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)

@@ -23,14 +23,14 @@ import numpy as np
 import pinocchio as pin
 import proxsuite
 
+from afmpc.contact import ContactLimits, patch_cop_rows
 from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.model import N_LEG, RobotModel
-from afmpc.mpc import ContactLimits
+from afmpc.types import BodyTarget
 
 NV = 16
 _LOWER = np.tril_indices(NV, -1)
-_ROW_COP_TOE, _ROW_COP_HEEL, _COL_FZ = 5, 6, 2  # in ContactLimits.rows
 _EPS_INFEASIBLE = 1e-9
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 N_BASE = 6
@@ -78,22 +78,6 @@ class WbcConfig:
             raise ConfigError("WBC weights must be > 0")
         if self.kd_foot_pitch < 0.0:
             raise ConfigError(f"WBC kd_foot_pitch must be >= 0, got {self.kd_foot_pitch}")
-
-
-@dataclass(frozen=True)
-class BodyTarget:
-    """Desired trunk CoM and orientation at this tick (the 1 kHz reference).
-
-    Attributes:
-        p: CoM position (3,) [m]; v: CoM velocity (3,) [m/s]; a: feed-forward acceleration (3,).
-        rpy: roll, pitch, yaw (3,) [rad]; omega: angular velocity (3,) world [rad/s].
-    """
-
-    p: np.ndarray
-    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    a: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    rpy: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass
@@ -267,12 +251,7 @@ class Wbc:
         b_eq = -rhs[:N_BASE]
         C_u = lay.C_u
         if cop is not None and stance:
-            # Only the two centre-of-pressure rows of each foot depend on its range (their F_z
-            # coefficients; see ContactLimits.rows): patch them in a copy of the cached block.
-            C_u = lay.C_u.copy()
-            for k, f in enumerate(stance):
-                C_u[9 * k + _ROW_COP_TOE, 5 * k + _COL_FZ] = -cop[f][1]
-                C_u[9 * k + _ROW_COP_HEEL, 5 * k + _COL_FZ] = cop[f][0]
+            C_u = patch_cop_rows(C_u, [(k, cop[f]) for k, f in enumerate(stance)])
         m_u = C_u.shape[0]
         C = np.zeros((m_u + lay.joints.size, n))
         C[:m_u, NV:] = C_u

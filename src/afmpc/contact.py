@@ -1,0 +1,205 @@
+"""Robot geometry and contact limits: the one place planner, MPC and WBC read them from.
+
+* :class:`FootGeometry`: the line foot's toe and heel points about its ``foot_center`` site, read
+  from the MJCF's ``*_toe`` / ``*_heel`` sites (so the simulator's foot and the controllers' agree).
+* :class:`ContactLimits`: friction, normal-force, centre-of-pressure and yaw-moment limits on one
+  stance foot's 5-D input u_n = [F_x, F_y, F_z, M_y, M_z] (paper eq. 9b-9c and the line foot), as
+  constraint rows. The trajectory optimization, the MPC and the WBC all take the same instance
+  (:func:`afmpc.trajopt.TrajOptOptions.limits`, :class:`afmpc.mpc.MpcConfig`,
+  :class:`afmpc.wbc.WbcConfig`), and a test checks that they impose the same rows on the same
+  contact.
+* The gait's timing constants: knots (MPC samples) per step and the sampling-time bounds of eq. 6h.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import mujoco
+import numpy as np
+
+from afmpc.errors import ConfigError
+
+#: Sampling intervals (MPC knots) per stance phase, and so per walking step (paper: 5).
+KNOTS_PER_STEP = 5
+#: Bounds of a step's MPC sampling time (eq. 6h) [s].
+DT_MIN_S = 0.02
+DT_MAX_S = 0.05
+
+#: Bound used for "no bound" in QP rows (solvers treat it as infinite).
+INF = 1e20
+
+# Row and column indices in ContactLimits.rows (the two centre-of-pressure rows and F_z).
+ROW_COP_TOE, ROW_COP_HEEL, COL_FZ = 5, 6, 2
+N_ROWS = 9
+N_INPUT = 5
+
+
+@dataclass(frozen=True)
+class FootGeometry:
+    """The line foot, along its own x axis about the ``foot_center`` site.
+
+    Attributes:
+        toe_m: toe point ahead of foot_center [m].
+        heel_m: heel point behind foot_center [m] (a positive length).
+    """
+
+    toe_m: float
+    heel_m: float
+
+    @property
+    def length_m(self) -> float:
+        return self.toe_m + self.heel_m
+
+    @property
+    def middle_m(self) -> float:
+        """Where the foot's middle is relative to foot_center, along the foot [m]."""
+        return 0.5 * (self.toe_m - self.heel_m)
+
+
+@cache
+def foot_geometry(xml_path: str | None = None) -> FootGeometry:
+    """The foot's toe and heel lengths read from the robot's MJCF sites (left foot; the right
+    foot must match). ``xml_path`` None: the packaged model."""
+    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, robot_xml_path
+
+    model = mujoco.MjModel.from_xml_path(str(xml_path or robot_xml_path()))
+    out = []
+    for centre, toe, heel in zip(FOOT_SITES, TOE_SITES, HEEL_SITES, strict=True):
+        c = model.site(centre).pos
+        t, h = model.site(toe).pos - c, model.site(heel).pos - c
+        if abs(t[1]) + abs(t[2]) + abs(h[1]) + abs(h[2]) > 1e-12 or not t[0] > 0.0 > h[0]:
+            raise ConfigError(f"{toe}/{heel}: toe and heel must lie on the foot's x axis, either side")
+        out.append(FootGeometry(toe_m=float(t[0]), heel_m=float(-h[0])))
+    if out[0] != out[1]:
+        raise ConfigError(f"the two feet differ: {out[0]} vs {out[1]}")
+    return out[0]
+
+
+def _toe() -> float:
+    return foot_geometry().toe_m
+
+
+def _heel() -> float:
+    return foot_geometry().heel_m
+
+
+@dataclass(frozen=True)
+class ContactLimits:
+    """Limits on one stance foot's 5-D input (eq. 9b-9c and the line foot).
+
+    Attributes:
+        mu: friction coefficient of the pyramid |F_x|, |F_y| <= mu F_z (world axes).
+        f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min: a stance foot
+            presses, so its friction and moment limits are never all zero).
+        toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m] (default: the MJCF's
+            sites); the ground's pitching moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
+        yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z: the yaw moment friction can give,
+            here that of the line foot's two ends (toe and heel, 0.12 m apart) sliding sideways in
+            opposite directions, so half the foot length.
+        cop_margin: fraction of the toe and heel lengths the centre of pressure may use on a
+            platform or flat ground; 1 allows it at the very edge, where any disturbance tips the
+            foot.
+        stone_cop_margin: share of a stepping stone's (nominal) half length the centre of pressure
+            may use about the stone's centre. True stones are 0.04-0.10 m long, the nominal map says
+            0.07 m: 0.4 (+-1.4 cm) keeps it on a 4 cm stone with a few mm to spare; 0.6 (+-2.1 cm,
+            past the edge of the smallest stones) reached 84/96 stones and 6/16 goals on 16 true
+            courses, 0.4 96/96 and 9/16.
+    """
+
+    mu: float = 0.5
+    f_min_n: float = 1.0
+    f_max_n: float = 500.0
+    toe_m: float = field(default_factory=_toe)
+    heel_m: float = field(default_factory=_heel)
+    yaw_moment_arm_m: float = 0.06
+    cop_margin: float = 0.7
+    stone_cop_margin: float = 0.4
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.mu <= 2.0:
+            raise ConfigError(f"mu must be in (0, 2], got {self.mu}")
+        if not 0.0 < self.f_min_n < self.f_max_n:
+            raise ConfigError(f"force bounds need 0 < f_min_n < f_max_n, got {self.f_min_n}, {self.f_max_n}")
+        if self.toe_m <= 0.0 or self.heel_m <= 0.0 or self.yaw_moment_arm_m < 0.0:
+            raise ConfigError("toe_m and heel_m must be > 0 and yaw_moment_arm_m >= 0")
+        if not 0.0 <= self.cop_margin <= 1.0:
+            raise ConfigError(f"cop_margin must be in [0, 1], got {self.cop_margin}")
+        if not 0.0 < self.stone_cop_margin <= 1.0:
+            raise ConfigError(f"stone_cop_margin must be in (0, 1], got {self.stone_cop_margin}")
+
+    @property
+    def foot(self) -> FootGeometry:
+        return FootGeometry(self.toe_m, self.heel_m)
+
+    @property
+    def yaw_moment_coefficient(self) -> float:
+        """c with |M_z| <= c F_z [m]."""
+        return self.mu * self.yaw_moment_arm_m
+
+    def cop_interval(self) -> tuple[float, float]:
+        """Where the centre of pressure may be along the foot on flat ground [m] (heel negative)."""
+        return -self.cop_margin * self.heel_m, self.cop_margin * self.toe_m
+
+    def stone_cop_half_m(self, stone_size_x_m: float) -> float:
+        """Half range of the centre of pressure about a stepping stone's centre [m]."""
+        return 0.5 * stone_size_x_m * self.stone_cop_margin
+
+    def stone_cop_interval(
+        self, stone_x_m: float, stone_size_x_m: float, foot_x_m: float
+    ) -> tuple[float, float]:
+        """Centre-of-pressure range on a stepping stone relative to a foot centre at ``foot_x_m``."""
+        centre = stone_x_m - foot_x_m
+        half = self.stone_cop_half_m(stone_size_x_m)
+        return centre - half, centre + half
+
+    def rows(self, cop: tuple[float, float] | None = None) -> np.ndarray:
+        """Constraint rows (9, 5) on u_n = [F_x, F_y, F_z, M_y, M_z]; bounds in :meth:`bounds`.
+
+        ``cop`` = (d_min, d_max): the centre of pressure's range along the foot [m] relative to the
+        foot centre; the default is :meth:`cop_interval`. A centre of pressure d gives
+        M_y = -d F_z, so d_min F_z <= -M_y <= d_max F_z.
+        """
+        mu, mz = self.mu, self.yaw_moment_coefficient
+        d_min, d_max = self.cop_interval() if cop is None else cop
+        return np.array(
+            [
+                [1.0, 0.0, -mu, 0.0, 0.0],  # F_x - mu F_z <= 0
+                [-1.0, 0.0, -mu, 0.0, 0.0],  # -F_x - mu F_z <= 0
+                [0.0, 1.0, -mu, 0.0, 0.0],
+                [0.0, -1.0, -mu, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0, 0.0],  # F_z in [f_min, f_max]
+                [0.0, 0.0, -d_max, -1.0, 0.0],  # -M_y - d_max F_z <= 0
+                [0.0, 0.0, d_min, 1.0, 0.0],  # M_y + d_min F_z <= 0
+                [0.0, 0.0, -mz, 0.0, 1.0],
+                [0.0, 0.0, -mz, 0.0, -1.0],
+            ]
+        )
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (9,) of :meth:`rows` for a stance foot."""
+        lo = np.full(N_ROWS, -INF)
+        hi = np.zeros(N_ROWS)
+        lo[4], hi[4] = self.f_min_n, self.f_max_n
+        return lo, hi
+
+    def violation(self, u_n: np.ndarray, cop: tuple[float, float] | None = None) -> float:
+        """Largest violation of the limits by one foot's input (0 when it satisfies them)."""
+        r = self.rows(cop) @ np.asarray(u_n, float)
+        lo, hi = self.bounds()
+        return float(max(0.0, np.max(lo - r), np.max(r - hi)))
+
+
+def patch_cop_rows(C: np.ndarray, feet_cop: list[tuple[int, tuple[float, float]]]) -> np.ndarray:
+    """A copy of stacked :meth:`ContactLimits.rows` blocks (9 rows x 5 columns per stance foot, in
+    ``C``'s top-left) with foot ``j``'s centre-of-pressure rows set to the range ``cop``.
+
+    Only the F_z coefficients of the two centre-of-pressure rows depend on the range, so a cached
+    constraint matrix is patched instead of rebuilt (the MPC and the WBC both do this).
+    """
+    C = C.copy()
+    for j, (d_min, d_max) in feet_cop:
+        C[N_ROWS * j + ROW_COP_TOE, N_INPUT * j + COL_FZ] = -d_max
+        C[N_ROWS * j + ROW_COP_HEEL, N_INPUT * j + COL_FZ] = d_min
+    return C

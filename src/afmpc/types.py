@@ -1,0 +1,40 @@
+"""Core data types that flow between the layers: the feedback the controllers read and the body
+target a reference gives. Kept apart from the simulator and the controllers, so that neither
+imports the other to name them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class RobotState:
+    """Feedback the controllers see, at one control tick."""
+
+    t: float
+    x: np.ndarray  # (12,) [roll, pitch, yaw, p_c, omega world, pdot_c]
+    q: np.ndarray  # (10,) joint angles [rad]
+    qd: np.ndarray  # (10,) joint rates [rad/s]
+    q_pin: np.ndarray  # (17,) Pinocchio configuration
+    v_pin: np.ndarray  # (16,) Pinocchio velocity
+    contact: np.ndarray  # (2,) bool, foot touching a stone
+    stone: tuple[int | None, int | None]  # stone index under each foot contact, None if no contact
+
+
+@dataclass(frozen=True)
+class BodyTarget:
+    """Desired trunk CoM and orientation at this tick (the 1 kHz reference).
+
+    Attributes:
+        p: CoM position (3,) [m]; v: CoM velocity (3,) [m/s]; a: feed-forward acceleration (3,).
+        rpy: roll, pitch, yaw (3,) [rad]; omega: angular velocity (3,) world [rad/s].
+    """
+
+    p: np.ndarray
+    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    a: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rpy: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
