@@ -107,9 +107,10 @@ class Recorder:
 def height_run(robot: RobotModel):
     sim = Simulator(flat_terrain(20.0), robot)
     st = sim.state()
+    robot.update(st.q_pin)
     ref = HeightReference(
         p0=st.x[3:6].copy(),
-        feet=robot.foot_positions(st.q_pin),
+        feet=robot.foot_positions(),
         amplitude_m=0.05,
         frequency_hz=1.0,
         start_s=0.5,
@@ -244,6 +245,7 @@ def replay_wbc(robot: RobotModel, calls, reps: int) -> dict:
         args, kwargs = calls[i % len(calls)]
         contact = args[2]
         t0 = time.perf_counter()
+        robot.update(args[0], args[1])  # as the controller does once per tick
         res = wbc.solve(*args, **kwargs)
         wall.append(1e3 * (time.perf_counter() - t0))
         total.append(getattr(res, "total_ms", np.nan))
@@ -436,7 +438,9 @@ def main() -> int:
     wbc = Wbc(robot)
     wcalls = rec_walk.wbc_calls
     n_w = min(args.reps, len(wcalls))
-    r["wbc_profile"] = profile(lambda: [wbc.solve(*a, **kw) for a, kw in wcalls[:n_w]], n_w)
+    r["wbc_profile"] = profile(
+        lambda: [(robot.update(a[0], a[1]), wbc.solve(*a, **kw)) for a, kw in wcalls[:n_w]], n_w
+    )
     mpc = Mpc()
     mcalls = [c for c in rec_walk.mpc_calls if not c[1].contact.all(axis=1).any()]
     r["mpc_profile"] = profile(

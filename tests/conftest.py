@@ -12,6 +12,6 @@ def robot() -> RobotModel:
     """The biped, built once per session (MuJoCo and Pinocchio views of the packaged MJCF).
 
     ``RobotModel`` keeps an internal ``pin.Data``; tests must not rely on its cached kinematics
-    between calls (pass ``update=True``, the default).
+    between tests: each calls ``robot.update(q, v)`` before its queries.
     """
     return RobotModel()

@@ -140,7 +140,8 @@ def test_mj_to_pin_velocity_maps_site_velocities(robot, states):
     for qpos, qvel in states:
         q, v = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
-        J = robot.foot_jacobians(q)
+        robot.update(q)
+        J = robot.foot_jacobians()
         for leg, site in enumerate(FOOT_SITES):
             err = max(err, np.abs(J[leg] @ v - _mj_site_jac(robot, d, site) @ qvel).max())
     _report("J_pin v_pin - J_mj qvel", err)
@@ -161,7 +162,8 @@ def test_com_agrees(robot, states):
     for qpos, qvel in states:
         q, _ = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
-        err = max(err, np.abs(robot.com_position(q) - d.subtree_com[trunk]).max())
+        robot.update(q)
+        err = max(err, np.abs(robot.com_position() - d.subtree_com[trunk]).max())
     _report("com_pin - subtree_com_mj", err)
     assert err < 1e-12
 
@@ -172,7 +174,8 @@ def test_mass_matrix_agrees(robot, states):
         q, _ = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
         T = _T(_trunk_R(q))
-        M_pin = robot.mass_matrix(q)
+        robot.update(q)
+        M_pin = robot.mass_matrix()
         assert np.array_equal(M_pin, M_pin.T)
         err = max(err, np.abs(M_pin - T.T @ _mj_full_M(robot, d) @ T).max())
     _report("M_pin - T' M_mj T", err)
@@ -188,12 +191,13 @@ def test_site_positions_agree(robot, states, sites):
     for qpos, qvel in states:
         q, _ = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
-        robot.update_kinematics(q)
+        robot.update(q)
         for site in sites:
             p_pin = pd.oMf[pm.getFrameId(site)].translation
             err = max(err, np.abs(p_pin - d.site(site).xpos).max())
         if sites is FOOT_SITES:
-            err = max(err, np.abs(robot.foot_positions(q) - [d.site(s).xpos for s in sites]).max())
+            robot.update(q)
+            err = max(err, np.abs(robot.foot_positions() - [d.site(s).xpos for s in sites]).max())
     _report(f"p_pin - p_mj ({sites[0]}, ...)", err)
     assert err < 1e-12
 
@@ -203,7 +207,8 @@ def test_foot_rotations_agree(robot, states):
     for qpos, qvel in states:
         q, _ = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
-        R_pin = robot.foot_rotations(q)
+        robot.update(q)
+        R_pin = robot.foot_rotations()
         for leg, site in enumerate(FOOT_SITES):
             err = max(err, np.abs(R_pin[leg] - d.site(site).xmat.reshape(3, 3)).max())
     _report("R_foot_pin - R_foot_mj", err)
@@ -217,7 +222,8 @@ def test_foot_jacobians_agree(robot, states):
         q, _ = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
         T = _T(_trunk_R(q))
-        J = robot.foot_jacobians(q)
+        robot.update(q)
+        J = robot.foot_jacobians()
         assert J.shape == (2, 6, 16)
         for leg, site in enumerate(FOOT_SITES):
             err = max(err, np.abs(J[leg] - _mj_site_jac(robot, d, site) @ T).max())
@@ -232,7 +238,8 @@ def test_gravity_forces_agree(robot, states):
         q, v = mj_to_pin(qpos, np.zeros(16))
         d = _forward(robot, qpos, np.zeros(16))
         T = _T(_trunk_R(q))
-        err = max(err, np.abs(robot.nonlinear_effects(q, v) - T.T @ d.qfrc_bias).max())
+        robot.update(q, v)
+        err = max(err, np.abs(robot.nonlinear_effects() - T.T @ d.qfrc_bias).max())
     _report("g_pin - T' g_mj (v = 0)", err)
     assert err < 1e-10
 
@@ -246,7 +253,8 @@ def test_nonlinear_effects_agree_at_zero_base_linear_velocity(robot, states):
         q, v = mj_to_pin(qpos, qvel)
         d = _forward(robot, qpos, qvel)
         T = _T(_trunk_R(q))
-        err = max(err, np.abs(robot.nonlinear_effects(q, v) - T.T @ d.qfrc_bias).max())
+        robot.update(q, v)
+        err = max(err, np.abs(robot.nonlinear_effects() - T.T @ d.qfrc_bias).max())
     _report("b_pin - T' b_mj (v_lin = 0)", err)
     assert err < 1e-10
 
@@ -260,7 +268,8 @@ def test_nonlinear_effects_agree_with_velocity_change_term(robot, states):
         d = _forward(robot, qpos, qvel)
         R = _trunk_R(q)
         T = _T(R)
-        b_pin = robot.nonlinear_effects(q, v)
+        robot.update(q, v)
+        b_pin = robot.nonlinear_effects()
         b_mj = d.qfrc_bias
         err = max(err, np.abs(b_pin - T.T @ (b_mj + _mj_full_M(robot, d) @ _Tdot_v(R, v))).max())
         naive = max(naive, np.abs(b_pin - T.T @ b_mj).max())
@@ -298,8 +307,9 @@ def _foot_pose_in_trunk(robot, q_joints: np.ndarray, leg: int):
     """FK with the trunk at the identity: foot_center position, yaw and pitch of the foot x axis."""
     q = robot.standing_configuration()
     q[7:] = q_joints
-    p = robot.foot_positions(q)[leg]
-    x = robot.foot_rotations(q, update=False)[leg][:, 0]
+    robot.update(q)
+    p = robot.foot_positions()[leg]
+    x = robot.foot_rotations()[leg][:, 0]
     return p, np.arctan2(x[1], x[0]), np.arctan2(-x[2], np.hypot(x[0], x[1]))
 
 
@@ -384,17 +394,20 @@ def test_whole_ik_nominal_stance(robot):
     for rpy in (np.zeros(3), np.array([0.05, -0.08, rng.uniform(-np.pi, np.pi)])):
         q = robot.standing_configuration(p_trunk)
         q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*rpy)).coeffs()
-        feet = robot.foot_positions(q)
+        robot.update(q)
+        feet = robot.foot_positions()
         q_ik = robot.whole_ik(p_trunk, rpy, feet)
         assert np.abs(q_ik[7:] - robot.nominal_q()).max() < 1e-9
         assert np.abs(q_ik[:3] - p_trunk).max() == 0.0
         assert np.abs(_trunk_R(q_ik) - _trunk_R(q)).max() < 1e-12
-        assert np.abs(robot.foot_positions(q_ik) - feet).max() < 1e-12
+        robot.update(q_ik)
+        assert np.abs(robot.foot_positions() - feet).max() < 1e-12
 
 
 @pytest.mark.parametrize("leg", [0, 1], ids=["L", "R"])
 def test_ik_out_of_reach_names_leg(robot, leg):
-    p = robot.foot_positions(robot.standing_configuration())[leg] + [0.0, 0.0, -0.3]
+    robot.update(robot.standing_configuration())
+    p = robot.foot_positions()[leg] + [0.0, 0.0, -0.3]
     with pytest.raises(IKError, match=rf"^leg {'LR'[leg]}: foot out of reach"):
         robot.leg_ik(leg, p)
 
@@ -410,7 +423,8 @@ def test_ik_out_of_reach_names_leg(robot, leg):
     ],
 )
 def test_ik_joint_limit_names_joint(robot, leg, offset, foot_yaw, joint):
-    p = robot.foot_positions(robot.standing_configuration())[leg] + offset
+    robot.update(robot.standing_configuration())
+    p = robot.foot_positions()[leg] + offset
     with pytest.raises(IKError, match=rf"^leg {'LR'[leg]}: joint {joint} = "):
         robot.leg_ik(leg, p, foot_yaw)
     q = robot.leg_ik(leg, p, foot_yaw, check_limits=False)  # reachable, only the limit is violated
@@ -460,7 +474,8 @@ def test_contact_jacobian_rows(robot, states):
     for qpos, qvel in states[:5]:
         q, _ = mj_to_pin(qpos, qvel)
         yaw = rng.uniform(-np.pi, np.pi)
-        Jc = robot.contact_jacobians(q, yaw)
+        robot.update(q)
+        Jc = robot.contact_jacobians(yaw)
         assert Jc.shape == (2, 5, 16)
         d = _forward(robot, qpos, qvel)
         T = _T(_trunk_R(q))

@@ -20,7 +20,8 @@ def terrain() -> Terrain:
 def test_standing_start_has_both_feet_on_the_platform(robot, terrain: Terrain) -> None:
     sim = Simulator(terrain, robot)
     st = sim.state()
-    feet = robot.foot_positions(st.q_pin)
+    robot.update(st.q_pin)
+    feet = robot.foot_positions()
     np.testing.assert_allclose(feet[:, 0], terrain.start_foot_x, atol=1e-12)
     np.testing.assert_allclose(feet[:, 2], terrain.start.top, atol=1e-12)
     for _ in range(5):

@@ -74,10 +74,11 @@ def test_casadi_fk_matches_pinocchio(robot):
         p_c = rng.uniform(-1, 1, 3)
         q = rng.uniform(robot.q_min, robot.q_max)
         q_pin = trunk_configuration(np.r_[rpy, p_c, np.zeros(6)], q)
-        feet = robot.foot_positions(q_pin)
-        rot = robot.foot_rotations(q_pin)
-        hips = robot.hip_positions(q_pin)
-        J = robot.foot_jacobians(q_pin)
+        robot.update(q_pin)
+        feet = robot.foot_positions()
+        rot = robot.foot_rotations()
+        hips = robot.hip_positions()
+        J = robot.foot_jacobians()
         for n in range(2):
             p_sole, axis, p_hip, J_lin, J_ang = (
                 np.asarray(v) for v in fks[n](rpy, p_c, q[5 * n : 5 * n + 5])
@@ -192,7 +193,8 @@ def test_foot_placement_rule_on_stones(plan, robot):
             continue
         k = K * info.index
         q_pin = trunk_configuration(plan.x[k], plan.q[k])
-        hip = robot.hip_positions(q_pin)[info.stance]
+        robot.update(q_pin)
+        hip = robot.hip_positions()[info.stance]
         expected = hip[:2] + 0.5 * info.duration * plan.x[k, 9:11]
         np.testing.assert_allclose(info.foothold[:2], expected, atol=1e-6)
 
@@ -214,7 +216,8 @@ def test_torques_and_contact_forces_within_limits(plan, robot):
     for k in range(plan.n_intervals):
         x = plan.x[k]
         q_pin = trunk_configuration(x, plan.q[k])
-        J_c = robot.contact_jacobians(q_pin, x[2])
+        robot.update(q_pin)
+        J_c = robot.contact_jacobians(x[2])
         for n in range(2):
             u_n = plan.u[k, foot_input_index(n)]
             if not plan.contact[k, n]:

@@ -78,6 +78,12 @@ def _static_u(terms: Terms) -> np.ndarray:
     return u
 
 
+def _replay(robot: RobotModel, wbc: Wbc, call):
+    """One recorded WBC call (q, v, ...) on a model updated for its state."""
+    robot.update(call[0], call[1])
+    return wbc.solve(*call)
+
+
 def _within_limits(u: np.ndarray, stance, lim: ContactLimits, tol: float) -> bool:
     ok = True
     for n in range(2):
@@ -115,6 +121,7 @@ def test_zero_task_error_with_balancing_forces_needs_no_relaxation(robot, case: 
     J, idx = terms.stance_jacobian((True, True))
     np.testing.assert_allclose(terms.h[:6] - J[:, :6].T @ u[idx], 0.0, atol=1e-9)
     target = BodyTarget(p=terms.p, rpy=rpy_from_matrix(terms.R))
+    robot.update(q, v)
     res = Wbc(robot).solve(q, v, np.array([True, True]), u, target)
     assert res.ok, res.status
     np.testing.assert_allclose(res.qdd_cmd, 0.0, atol=1e-6)
@@ -166,6 +173,7 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
     lim = ContactLimits()
     binding = 0
     for q, v, stance, u, target, terms in _random_cases(robot, heavy):
+        robot.update(q, v)
         res = wbc.solve(q, v, np.array(stance), u, target)
         assert res.ok, res.status
         J, idx = terms.stance_jacobian(stance)
@@ -213,6 +221,7 @@ def test_task_acceleration_is_the_pd_law_of_eq11(robot) -> None:
 
 def test_solver_failure_falls_back_on_the_unrelaxed_input(robot) -> None:
     q, v, stance, u, target, terms = _random_cases(robot, heavy=True)[1]
+    robot.update(q, v)
     res = Wbc(robot, WbcConfig(max_iter=1)).solve(q, v, np.array(stance), u, target)
     assert not res.ok and res.status == "PROXQP_MAX_ITER_REACHED"
     np.testing.assert_array_equal(res.dqdd, 0.0)
@@ -240,8 +249,9 @@ def _standing_loop(robot: RobotModel, duration_s: float):
     """The robot standing under MPC+WBC on flat ground for ``duration_s`` (1 kHz)."""
     sim = Simulator(flat_terrain(), robot)
     st = sim.state()
+    robot.update(st.q_pin)
     ref = HeightReference(
-        p0=st.x[3:6].copy(), feet=robot.foot_positions(st.q_pin), amplitude_m=0.0, start_s=0.0
+        p0=st.x[3:6].copy(), feet=robot.foot_positions(), amplitude_m=0.0, start_s=0.0
     )
     ctl = LocomotionController(robot, GaitSchedule.standing(duration_s + 1.0), ref, ControllerConfig())
     states = [st]
@@ -289,6 +299,7 @@ def test_commanded_acceleration_appears_in_mujoco(robot, settled) -> None:
     assert _within_limits(u, (True, True), ContactLimits(), 0.0)
     rpy = rpy_from_matrix(terms.R)
     contact = np.array([True, True])
+    robot.update(q, v)
     base = wbc.solve(q, v, contact, u, BodyTarget(p=terms.p, rpy=rpy))
     lin0, ang0 = _mujoco_base_acceleration(sim, base.tau)
     assert np.abs(lin0).max() < 0.01 and np.abs(ang0).max() < 0.01  # at rest, and stays so
@@ -389,6 +400,7 @@ def test_walking_wbc_inputs_solve_with_a_qp_per_stance_pattern(robot, walking_wb
     per_pattern: dict[tuple, Wbc] = {}
     for q, v, contact, u, target in walking_wbc_calls:
         wbc = per_pattern.setdefault(tuple(contact), Wbc(robot))
+        robot.update(q, v)
         assert wbc.solve(q, v, contact, u, target).ok
 
 
@@ -398,7 +410,7 @@ def test_walking_wbc_never_fails_at_stance_switches(robot, walking_wbc_calls) ->
     (same size, 21 x 6 x 14) warm-started from the other leg's solution, and 2 of the 18 switches
     of this walk hit max_iter (1.5-2 ms) and fell back on unrelaxed torques (fixed in b6a2372)."""
     wbc = Wbc(robot)  # as in LocomotionController: one Wbc for the whole walk
-    failed = [i for i, c in enumerate(walking_wbc_calls) if not wbc.solve(*c).ok]
+    failed = [i for i, c in enumerate(walking_wbc_calls) if not _replay(robot, wbc, c).ok]
     assert failed == [], f"failed ticks {failed}, stance switches {_stance_switches(walking_wbc_calls)}"
 
 
@@ -411,6 +423,7 @@ def test_centre_of_pressure_ranges_bound_the_relaxed_moments(robot) -> None:
     wbc = Wbc(robot)
     on_bound = 0
     for q, v, stance, u, target, _ in _random_cases(robot, heavy=False):
+        robot.update(q, v)
         res = wbc.solve(q, v, np.array(stance), u, target, None, cop)
         if not res.ok:
             continue

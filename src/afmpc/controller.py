@@ -226,7 +226,7 @@ class LocomotionController:
 
     def _mpc_state(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """The MPC's state x0 (12,) and the whole CoM's offset from its p_c (3,)."""
-        com, vcom = self.robot.com_position_velocity(state.q_pin, state.v_pin)
+        com, vcom = self.robot.com_position(), self.robot.com_velocity()
         if self._com_offset0 is None:
             self._com_offset0 = com - state.x[3:6]
         if not self.config.mpc_whole_com:
@@ -342,8 +342,8 @@ class LocomotionController:
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:
         robot, cfg = self.robot, self.config
         q, v = state.q_pin, state.v_pin
-        robot.update_kinematics(q)
-        p_feet = robot.foot_positions(q, update=False)
+        robot.update(q, v)  # once per tick: the MPC, WBC and swing legs read this state
+        p_feet = robot.foot_positions()
         phase = self.schedule.phase_at(state.t)
         solved = False
         mpc_ms = 0.0
@@ -391,17 +391,18 @@ class LocomotionController:
             if not res.ok:
                 self.wbc_failures += 1
             swing_ff = res.tau
-            J = robot.foot_jacobians(q, update=False)  # the WBC's computeAllTerms filled them
+            J = robot.foot_jacobians()
         else:
-            J = robot.foot_jacobians(q)
-            Jc = robot.contact_jacobians(q, state.x[2], update=False)
+            J = robot.foot_jacobians()
+            Jc = robot.contact_jacobians(state.x[2], J)
             for foot in np.flatnonzero(stance):
                 cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
                 tau[cols.start - 6 : cols.stop - 6] = -Jc[foot][:, cols].T @ u_mpc[foot_input_index(foot)]
             u_applied = u_mpc
-            swing_ff = robot.nonlinear_effects(q, v)[6:]
+            swing_ff = robot.nonlinear_effects()[6:]
 
         swing_target = p_feet.copy()
+        foot_rotations = robot.foot_rotations()
         for foot, (p_des, v_des, _) in swing.items():
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
@@ -409,7 +410,7 @@ class LocomotionController:
             F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], J[foot, :3] @ v)
             # Keep the foot level and heading along the reference yaw (the course direction, not the
             # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
-            R_foot = robot.pin_data.oMf[robot.foot_frame_ids[foot]].rotation
+            R_foot = foot_rotations[foot]
             e = pin.log3(rot_z(target.rpy[2]) @ R_foot.T)
             moment = np.asarray(cfg.swing.kp_foot) * e - np.asarray(cfg.swing.kd_foot) * (J[foot, 3:] @ v)
             tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15

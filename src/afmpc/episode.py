@@ -140,7 +140,7 @@ def simulate(
             u_mpc=info.u_mpc,
             contact=st.contact,
             stance=info.stance,
-            foot=robot.foot_positions(st.q_pin, update=False),
+            foot=robot.foot_positions(),  # the controller updated the model for st
             foot_target=info.swing_target,
             p_ref=info.target.p,
             v_ref=info.target.v,
@@ -176,6 +176,11 @@ def simulate(
         mpc_failures=controller.mpc_failures,
         wbc_failures=controller.wbc_failures,
     )
+
+
+def _foot_positions(robot: RobotModel, q_pin: np.ndarray) -> np.ndarray:
+    robot.update(q_pin)
+    return robot.foot_positions()
 
 
 def _stats_ms(values: np.ndarray) -> dict[str, float]:
@@ -225,7 +230,7 @@ def run_height(options: HeightOptions, robot: RobotModel | None = None, progress
     st = sim.state()
     ref = HeightReference(
         p0=st.x[3:6].copy(),
-        feet=robot.foot_positions(st.q_pin),
+        feet=_foot_positions(robot, st.q_pin),
         amplitude_m=options.amplitude_m,
         frequency_hz=options.frequency_hz,
         start_s=options.start_s,
@@ -299,7 +304,7 @@ class ManualPeriods:
             return
         self._last_step = phase.step_index
         stance = 1 - phase.step.swing_foot
-        x_stance = float(ctl.robot.foot_positions(sim.state().q_pin)[stance, 0])
+        x_stance = float(_foot_positions(ctl.robot, sim.state().q_pin)[stance, 0])
         old = ctl.schedule.steps
         j = phase.step_index
         if j >= len(old):

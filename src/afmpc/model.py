@@ -41,6 +41,8 @@ N_JOINTS = 10
 N_LEG = 5
 _IK_YAW_BRACKET_RAD = 1.0
 _IK_YAW_SAMPLES = 41
+_NV = 16
+_LOWER = np.tril_indices(_NV, -1)
 
 #: Nominal standing joint angles of one leg [rad] (robot.md: thigh 45 deg, knee -90 deg, ankle 45 deg).
 NOMINAL_LEG_Q = np.array([0.0, 0.0, np.pi / 4, -np.pi / 2, np.pi / 4])
@@ -162,6 +164,8 @@ class RobotModel:
             raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {act_joint}")
         self.tau_max = np.array(mj.actuator_forcerange[:, 1])
         self.gravity = np.array(pm.gravity.linear)
+        self._updated = False
+        self._M_inv = np.zeros((pm.nv, pm.nv))
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
@@ -178,56 +182,71 @@ class RobotModel:
 
     def nominal_com_height_m(self) -> float:
         """Height of the trunk CoM above the soles in the nominal stance."""
-        q = self.standing_configuration()
-        feet = self.foot_positions(q)
-        return float(-feet[:, 2].mean())
+        self.update(self.standing_configuration())
+        return float(-self.foot_positions()[:, 2].mean())
 
-    # ------------------------------------------------------------------ kinematics
-    def update_kinematics(self, q: np.ndarray) -> None:
-        """Forward kinematics and frame placements for ``q``; the frame getters below read them."""
-        pin.framesForwardKinematics(self.pin_model, self.pin_data, q)
+    # ------------------------------------------------------------------ kinematics and dynamics
+    def update(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Kinematics and dynamics terms of the Pinocchio state (q (17,), v (16,); None: at rest) in
+        one pass; every query below reads them, so a control tick updates the model once and the
+        MPC, WBC and swing legs all see the same state.
 
-    def foot_positions(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+        One pass costs about 20 us (computeAllTerms, frame placements and M^-1 on this robot), so a
+        caller that needs only one frame of a configuration calls it too.
+        """
+        pm, pd = self.pin_model, self.pin_data
+        v = np.zeros(pm.nv) if v is None else np.asarray(v, float)
+        pin.computeAllTerms(pm, pd, q, v)  # M, nle, joint Jacobians, CoM and its velocity
+        pin.updateFramePlacements(pm, pd)
+        M_inv = pin.computeMinverse(pm, pd, q)
+        M = pd.M
+        M[_LOWER] = M.T[_LOWER]  # both fill the upper triangle only
+        M_inv[_LOWER] = M_inv.T[_LOWER]
+        self._M_inv = M_inv
+        self._updated = True
+
+    def _data(self) -> pin.Data:
+        if not self._updated:
+            raise RuntimeError("RobotModel.update(q, v) must be called before its queries")
+        return self.pin_data
+
+    def foot_positions(self) -> np.ndarray:
         """World positions (2, 3) [m] of the two foot_center sites."""
-        if update:
-            self.update_kinematics(q)
-        return np.array([self.pin_data.oMf[f].translation for f in self.foot_frame_ids])
+        pd = self._data()
+        return np.array([pd.oMf[f].translation for f in self.foot_frame_ids])
 
-    def foot_rotations(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+    def foot_rotations(self) -> np.ndarray:
         """World rotation matrices (2, 3, 3) of the two feet."""
-        if update:
-            self.update_kinematics(q)
-        return np.array([self.pin_data.oMf[f].rotation for f in self.foot_frame_ids])
+        pd = self._data()
+        return np.array([pd.oMf[f].rotation for f in self.foot_frame_ids])
 
-    def hip_positions(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+    def hip_positions(self) -> np.ndarray:
         """World positions (2, 3) [m] of the two thigh-joint (hip) sites."""
-        if update:
-            self.update_kinematics(q)
-        return np.array([self.pin_data.oMf[f].translation for f in self.hip_frame_ids])
+        pd = self._data()
+        return np.array([pd.oMf[f].translation for f in self.hip_frame_ids])
 
-    def foot_jacobians(self, q: np.ndarray, update: bool = True) -> np.ndarray:
+    def trunk_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Trunk rotation (3, 3) and CoM position (3,) [m] (the floating base's placement)."""
+        placement = self._data().oMi[1]
+        return placement.rotation, placement.translation
+
+    def foot_jacobians(self) -> np.ndarray:
         """Jacobians (2, 6, 16) of the foot sites, [linear; angular] in the world-aligned frame.
 
         They map Pinocchio's v to the foot's world-frame linear and angular velocity.
         """
-        pm, pd = self.pin_model, self.pin_data
-        if update:
-            pin.computeJointJacobians(pm, pd, q)
-            pin.updateFramePlacements(pm, pd)
-        return np.array(
-            [
-                pin.getFrameJacobian(pm, pd, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-                for f in self.foot_frame_ids
-            ]
-        )
+        pm, pd = self.pin_model, self._data()
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        return np.array([pin.getFrameJacobian(pm, pd, f, frame) for f in self.foot_frame_ids])
 
-    def contact_jacobians(self, q: np.ndarray, yaw: float, update: bool = True) -> np.ndarray:
+    def contact_jacobians(self, yaw: float, J: np.ndarray | None = None) -> np.ndarray:
         """Jacobians (2, 5, 16) mapping v to the rates dual to the 5-D foot input u_n.
 
         Rows: foot linear velocity (3, world) and the angular velocity about the yaw frame's y and z
-        axes, so that the generalized force of a foot input is ``J_c[n].T @ u_n``.
+        axes, so that the generalized force of a foot input is ``J_c[n].T @ u_n``. ``J``: the
+        :meth:`foot_jacobians` when the caller has them already.
         """
-        J = self.foot_jacobians(q, update=update)
+        J = self.foot_jacobians() if J is None else J
         c, s = np.cos(yaw), np.sin(yaw)
         out = np.empty((2, 5, J.shape[2]))
         out[:, :3] = J[:, :3]
@@ -236,23 +255,27 @@ class RobotModel:
         out[:, 4] = J[:, 5]
         return out
 
-    def com_position(self, q: np.ndarray) -> np.ndarray:
+    def com_position(self) -> np.ndarray:
         """Whole-body centre of mass [m] (world)."""
-        return np.array(pin.centerOfMass(self.pin_model, self.pin_data, q))
+        return np.array(self._data().com[0])
 
-    def com_position_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whole-body centre of mass [m] and its velocity [m/s] (world)."""
-        pin.centerOfMass(self.pin_model, self.pin_data, q, v)
-        return np.array(self.pin_data.com[0]), np.array(self.pin_data.vcom[0])
+    def com_velocity(self) -> np.ndarray:
+        """Whole-body centre-of-mass velocity [m/s] (world)."""
+        return np.array(self._data().vcom[0])
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Joint-space mass matrix M(q) (16, 16) in Pinocchio's velocity convention."""
-        M = pin.crba(self.pin_model, self.pin_data, q)
-        return np.triu(M) + np.triu(M, 1).T
+    def mass_matrix(self) -> np.ndarray:
+        """Joint-space mass matrix M(q) (16, 16) in Pinocchio's velocity convention (a view of the
+        model's data: copy it to keep it past the next update)."""
+        return self._data().M
 
-    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def mass_matrix_inverse(self) -> np.ndarray:
+        """M(q)^-1 (16, 16) (a view, as :meth:`mass_matrix`)."""
+        self._data()
+        return self._M_inv
+
+    def nonlinear_effects(self) -> np.ndarray:
         """C(q, v) v + g(q) (16,)."""
-        return np.array(pin.nonLinearEffects(self.pin_model, self.pin_data, q, v))
+        return np.array(self._data().nle)
 
     # ------------------------------------------------------------------ leg geometry and IK
     @cached_property

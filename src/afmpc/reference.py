@@ -122,7 +122,8 @@ class VelocityReference:
         self.feedback_gain_s = feedback_gain_s
         self.max_lead_m = max_lead_m
         q = robot.standing_configuration()
-        hips = robot.hip_positions(q)
+        robot.update(q)
+        hips = robot.hip_positions()
         self._hip_offset = hips - q[0:3]  # (2, 3) hips relative to the trunk CoM, trunk frame
 
     def _p_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:

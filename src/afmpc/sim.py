@@ -143,7 +143,8 @@ class Simulator:
         start = self.terrain.start
         foot_x = self.terrain.start_foot_x
         q = robot.standing_configuration()
-        feet = robot.foot_positions(q)
+        robot.update(q)
+        feet = robot.foot_positions()
         q[0] = foot_x - feet[:, 0].mean()
         q[2] = start.top - feet[:, 2].mean()
         return q

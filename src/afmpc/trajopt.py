@@ -460,7 +460,8 @@ class TrajOptProblem:
         self.index = _Index(self.n_knots, self.n_steps)
         q_pin = self.model.standing_configuration()
         #: Nominal standing foot positions relative to the trunk CoM (2, 3).
-        self.foot_offset = self.model.foot_positions(q_pin)
+        self.model.update(q_pin)
+        self.foot_offset = self.model.foot_positions()
         self._build()
         self.build_time_s = time.perf_counter() - t0
 

@@ -30,7 +30,6 @@ from afmpc.model import N_LEG, RobotModel
 from afmpc.types import BodyTarget
 
 NV = 16
-_LOWER = np.tril_indices(NV, -1)
 _EPS_INFEASIBLE = 1e-9
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 N_BASE = 6
@@ -188,28 +187,23 @@ class Wbc:
     ) -> WbcResult:
         """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target.
 
+        The robot model must have been updated for (q, v) (:meth:`RobotModel.update`): the
+        controller does it once per tick.
+
         ``swing_acc`` maps a swinging foot to its desired 5-D acceleration (linear (3), world; angular
         about the yaw frame's y and z), the rows of :meth:`RobotModel.contact_jacobians`. ``cop``
         (2, 2) gives each foot's centre-of-pressure range (see :meth:`ContactLimits.rows`).
         """
         t_start = time.perf_counter()
         robot, cfg = self.robot, self.config
-        pm, pd = robot.pin_model, robot.pin_data
-        pin.computeAllTerms(pm, pd, q, v)  # M, nle, joint Jacobians, frame-ready kinematics
-        pin.updateFramePlacements(pm, pd)
-        M = pd.M
-        M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle
-        h = pd.nle
-        M_inv = pin.computeMinverse(pm, pd, q)
-        M_inv[_LOWER] = M_inv.T[_LOWER]  # Pinocchio fills the upper triangle
-        R = pd.oMi[1].rotation
-        p = pd.oMi[1].translation
+        M, h, M_inv = robot.mass_matrix(), robot.nonlinear_effects(), robot.mass_matrix_inverse()
+        R, p = robot.trunk_pose()
         v_lin_b, omega_b = v[0:3], v[3:6]
         v_lin, omega = R @ v_lin_b, R @ omega_b
         yaw = float(np.arctan2(R[1, 0], R[0, 0]))
         stance = tuple(n for n in range(2) if contact[n])
         lay = self._layout(stance)
-        Jc_all = robot.contact_jacobians(q, yaw, update=False)
+        Jc_all = robot.contact_jacobians(yaw)
         Jc = Jc_all[list(stance)].reshape(-1, NV)
         u_st = u[lay.u_idx]
 
