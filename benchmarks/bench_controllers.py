@@ -45,13 +45,12 @@ import numpy as np
 import pinocchio as pin
 import proxsuite
 
-from afmpc.controller import ControllerConfig, LocomotionController
+from afmpc.controller import LocomotionController
 from afmpc.dynamics import discrete_horizon_matrices
-from afmpc.episode import flat_terrain
+from afmpc.factory import HeightOptions, WalkOptions, flat_terrain, height_controller, policy_controller
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.mpc import Horizon, Mpc
-from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
 from afmpc.sim import Simulator
 from afmpc.wbc import Wbc
 
@@ -105,30 +104,21 @@ class Recorder:
 
 
 def height_run(robot: RobotModel):
+    """``afmpc height``'s controller (the factory's), 5 cm at 1 Hz."""
     sim = Simulator(flat_terrain(20.0), robot)
-    st = sim.state()
-    robot.update(st.q_pin)
-    ref = HeightReference(
-        p0=st.x[3:6].copy(),
-        feet=robot.foot_positions(),
-        amplitude_m=0.05,
-        frequency_hz=1.0,
-        start_s=0.5,
-    )
-    ctl = LocomotionController(robot, GaitSchedule.standing(SIM_S + 1.0), ref, ControllerConfig())
+    options = HeightOptions(amplitude_m=0.05, frequency_hz=1.0, duration_s=SIM_S, start_s=0.5)
+    ctl, ref = height_controller(robot, sim.state(), options)
     return sim, ctl, ref
 
 
 def walk_run(robot: RobotModel):
+    """The fixed mode's controller (the factory's) with a step period that changes every step."""
     sim = Simulator(flat_terrain(20.0), robot)
-    st = sim.state()
     n_steps = int(SIM_S / (5 * min(WALK_DT_CYCLE_S))) + 10
     dts = [WALK_DT_CYCLE_S[i % len(WALK_DT_CYCLE_S)] for i in range(n_steps)]
-    sched = GaitSchedule.walking(dts, settle_s=SETTLE_S)
-    profile = SpeedProfile(WALK_SPEED_MPS, start_s=SETTLE_S, ramp_s=1.0)
-    ref = VelocityReference(robot, sched, profile, st.x[3:6])
-    ctl = LocomotionController(robot, sched, ref, ControllerConfig())
-    return sim, ctl, ref
+    options = WalkOptions(mode="fixed", speed_mps=WALK_SPEED_MPS, settle_s=SETTLE_S, ramp_s=1.0)
+    ctl = policy_controller(robot, sim.state(), options, sim.terrain, dts)
+    return sim, ctl, ctl.reference
 
 
 def closed_loop(make, robot: RobotModel, record: bool = False) -> dict:

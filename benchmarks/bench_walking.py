@@ -27,8 +27,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 def _walk(speed: float, duration: float, dt: float) -> dict:
     from afmpc.episode import WalkOptions, run_walk
 
-    summary, _, _ = run_walk(None, WalkOptions(mode="fixed", speed_mps=speed, duration_s=duration,
+    result, _ = run_walk(None, WalkOptions(mode="fixed", speed_mps=speed, duration_s=duration,
                                                fixed_dt_s=dt))
+    summary = result.to_dict()
     summary.pop("touchdowns")
     return summary
 

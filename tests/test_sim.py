@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from afmpc.episode import flat_terrain
 from afmpc.errors import ConfigError
+from afmpc.factory import flat_terrain
 from afmpc.sim import Logger, SimConfig, Simulator
 from afmpc.terrain import Stone, Terrain
 
@@ -130,12 +130,12 @@ def test_bad_sim_config_is_rejected(kwargs, field) -> None:
 
 def test_the_goal_is_reached_standing_on_it_not_diving_past_its_line(robot) -> None:
     """A trunk past the goal line counts only with a foot on the goal platform."""
-    from afmpc.episode import _goal_stop
+    from afmpc.episode import goal_stop
     from afmpc.terrain import generate_course
 
     course = generate_course(5, 3)
     sim = Simulator(course, robot)
-    stop = _goal_stop(course, margin_m=0.3)
+    stop = goal_stop(course, margin_m=0.3)
     goal = course.goal
     q = sim.standing_pose()
     assert stop(sim) is None  # on the start platform

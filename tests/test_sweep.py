@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 
 import pytest
 
 from afmpc import sweep
 from afmpc.cli import main
 from afmpc.errors import ConfigError
+from afmpc.summary import Touchdown
 from afmpc.sweep import CourseTask, Landing
 from afmpc.terrain import Stone, Terrain
 
@@ -96,19 +98,23 @@ def test_foothold_errors_match_by_foot_and_time() -> None:
         Landing(step=3, foot=0, t_s=0.8, x_m=0.70, stone=3, window_s=0.2),
         Landing(step=4, foot=1, t_s=1.5, x_m=0.90, stone=4, window_s=0.2),  # after the run's end
     ]
+    def td(t, foot, x, stone, on_stone=True):
+        return Touchdown(t=t, foot=foot, x=x, y=0.0, z=0.0, stone=stone, on_stone=on_stone)
+
     touchdowns = [
-        {"t": 0.0, "foot": "L", "x": 0.0, "stone": 0, "on_stone": True},  # standing start
-        {"t": 0.21, "foot": "R", "x": 0.12, "stone": 0, "on_stone": True},
-        {"t": 0.25, "foot": "R", "x": 0.13, "stone": 0, "on_stone": True},  # a bounce
-        {"t": 0.39, "foot": "L", "x": 0.28, "stone": 1, "on_stone": True},
-        {"t": 0.62, "foot": "R", "x": 0.45, "stone": -1, "on_stone": False},  # into the gap
+        td(0.0, "L", 0.0, 0),  # standing start
+        td(0.21, "R", 0.12, 0),
+        td(0.25, "R", 0.13, 0),  # a bounce
+        td(0.39, "L", 0.28, 1),
+        td(0.62, "R", 0.45, -1, on_stone=False),  # into the gap
         # step 3: the left foot never came down
     ]
     errors = sweep.foothold_errors(landings, touchdowns, end_s=1.0)
-    assert [e["step"] for e in errors] == [0, 1, 2, 3]
-    assert [e["actual_x"] for e in errors] == [0.12, 0.28, 0.45, None]
-    assert errors[1]["error_m"] == pytest.approx(-0.02)
-    assert [e["on_stone"] for e in errors] == [True, True, False, False]
+    assert [e.step for e in errors] == [0, 1, 2, 3]
+    assert [e.actual_x for e in errors] == [0.12, 0.28, 0.45, None]
+    assert errors[1].error_m == pytest.approx(-0.02)
+    assert [e.on_stone for e in errors] == [True, True, False, False]
+    errors = [asdict(e) for e in errors]  # as a record holds them
     record = {"stepping_stones": 3, "footholds": errors}
     assert sweep.stepping_errors(record) == pytest.approx([-0.02, -0.05])  # stones 1-3 only
 

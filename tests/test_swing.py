@@ -165,7 +165,7 @@ def test_a_swinging_hip_yaws_within_its_bound() -> None:
     def peak(limit: float | None) -> float:
         ctl = ControllerConfig()
         ctl = replace(ctl, swing=replace(ctl.swing, hip_yaw_torque_max_nm=limit))
-        _, ep, _ = run_walk(None, WalkOptions(mode="fixed", speed_mps=1.5, duration_s=1.2, controller=ctl))
+        _, ep = run_walk(None, WalkOptions(mode="fixed", speed_mps=1.5, duration_s=1.2, controller=ctl))
         tau, stance = ep.log["tau"], ep.log["stance"].astype(bool)
         return max(float(np.abs(tau[~stance[:, f], 5 * f]).max()) for f in range(2))
 

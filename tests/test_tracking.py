@@ -26,10 +26,10 @@ def plan():
 
 def test_plan_time_is_time_while_the_schedule_is_the_plans(plan):
     ref = PlanReference(plan)
-    ref.schedule = plan_schedule(plan)
+    gait = plan_schedule(plan)
     for t in np.linspace(0.0, plan.duration - 1e-6, 37):
-        assert ref.plan_time(float(t)) == pytest.approx(t, abs=1e-9)
-    assert ref.plan_time(plan.duration + 0.1) == pytest.approx(plan.duration + 0.1, abs=1e-9)
+        assert ref.plan_time(float(t), gait) == pytest.approx(t, abs=1e-9)
+    assert ref.plan_time(plan.duration + 0.1, gait) == pytest.approx(plan.duration + 0.1, abs=1e-9)
 
 
 def test_plan_time_follows_the_phase_of_a_stretched_step(plan):
@@ -38,13 +38,13 @@ def test_plan_time_follows_the_phase_of_a_stretched_step(plan):
     steps = list(schedule.steps)
     j = 3
     steps[j] = Step(steps[j].dt_s * 1.2, steps[j].n_samples, steps[j].contact)
-    ref.schedule = GaitSchedule(steps)
-    t0, T = float(ref.schedule.step_t[j]), steps[j].duration_s
+    gait = GaitSchedule(steps)
+    t0, T = float(gait.step_t[j]), steps[j].duration_s
     planned = plan.step_schedule()[j]
     # halfway through the stretched step is halfway through the planned one
-    assert ref.plan_time(t0 + 0.5 * T) == pytest.approx(planned.t_start + 0.5 * planned.duration)
+    assert ref.plan_time(t0 + 0.5 * T, gait) == pytest.approx(planned.t_start + 0.5 * planned.duration)
     # the next step starts where the plan's does
-    assert ref.plan_time(t0 + T + 1e-9) == pytest.approx(planned.t_start + planned.duration, abs=1e-6)
+    assert ref.plan_time(t0 + T + 1e-9, gait) == pytest.approx(planned.t_start + planned.duration, abs=1e-6)
 
 
 def test_stone_cop_range_is_measured_from_where_the_foot_stands(plan):
@@ -67,8 +67,10 @@ def test_touchdown_dcm_is_the_plans(plan):
     omega = 4.2
     l = 2
     x = plan.interpolate(steps[l].t_start + steps[l].duration)[0]
-    assert ref.touchdown_dcm(l, omega) == pytest.approx(x[3] + x[9] / omega - steps[l].swing_target[0])
-    assert ref.touchdown_dcm(len(steps), omega) is None
+    gait = plan_schedule(plan)
+    expected = x[3] + x[9] / omega - steps[l].swing_target[0]
+    assert ref.touchdown_dcm(l, omega, gait) == pytest.approx(expected)
+    assert ref.touchdown_dcm(len(steps), omega, gait) is None
 
 
 def test_step_timing_config_defaults_are_bounded():
@@ -78,21 +80,30 @@ def test_step_timing_config_defaults_are_bounded():
     assert ControllerConfig().step_timing.enabled
 
 
-def test_plan_controller_shares_its_schedule_with_the_reference(plan, robot):
+def test_the_controller_reads_the_reference_with_its_schedule_and_never_writes_it(plan, robot):
     ref = PlanReference(plan)
     schedule = plan_schedule(plan)
-    ref.schedule = schedule
+    before = dict(vars(ref))
     ctl = LocomotionController(robot, schedule, ref)
-    new = GaitSchedule(list(schedule.steps))
+    steps = list(schedule.steps)
+    steps[2] = Step(steps[2].dt_s * 1.2, steps[2].n_samples, steps[2].contact)
+    new = GaitSchedule(steps)
     ctl.set_schedule(new)
-    assert ref.schedule is new
+    assert ctl.schedule is new
+    assert vars(ref).keys() == before.keys() and all(vars(ref)[k] is v for k, v in before.items())
+    # the stretched step reaches the reference through the query: its touchdown moved
+    t = float(new.step_t[2]) + 1e-3
+    x = plan.interpolate(ref.plan_time(t, new))[0]
+    late = ref.foothold(2, int(new.steps[2].swing_foot), _body_state(t, x), new)
+    early = ref.foothold(2, int(new.steps[2].swing_foot), _body_state(t, x), schedule)
+    assert abs(late[0] - early[0]) > 1e-4
 
 
 def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gain(plan, robot):
     """Past the plan's end (on the goal platform) a body drifting sideways at dv puts the foot
     TrackingConfig.feedback_gain_s * dv further out, as on the course (not the policy's 0.03 s)."""
     ref = PlanReference(plan)
-    ref.schedule = plan_schedule(plan)
+    gait = plan_schedule(plan)
     j = len(plan.step_schedule()) + 1  # two steps past the plan
     x_end = plan.x[-1]
 
@@ -101,8 +112,8 @@ def test_footholds_after_the_plan_correct_a_sideways_drift_with_the_trackers_gai
         x[10] = x_end[10] + vy
         return _body_state(plan.duration, x)
 
-    still = ref.foothold(j, 0, state(0.0), robot)
-    drift = ref.foothold(j, 0, state(-0.2), robot)
+    still = ref.foothold(j, 0, state(0.0), gait)
+    drift = ref.foothold(j, 0, state(-0.2), gait)
     T = float(plan.step_schedule()[-1].duration)
     remaining = ref._t_td[-1] + 2 * T - plan.duration  # two steps of the final period after the end
     expected = -0.2 * (remaining + T / 2 + ref.config.feedback_gain_s)  # where the body goes + policy
@@ -113,7 +124,7 @@ def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
     """No correction for a body exactly on its plan, even while the plan speeds up (the run-up),
     and a correction of the body's error carried to touchdown when it is off."""
     ref = PlanReference(plan)
-    ref.schedule = plan_schedule(plan)
+    gait = plan_schedule(plan)
     steps = plan.step_schedule()
 
     def state(t: float, dx: float = 0.0, dvx: float = 0.0) -> RobotState:
@@ -125,9 +136,9 @@ def test_a_body_on_its_plan_gets_the_planned_footholds(plan, robot):
     for j in range(3):  # the run-up on the start platform, where the plan accelerates most
         swing = 1 - steps[j].stance
         t = steps[j].t_start + 0.3 * steps[j].duration
-        assert np.allclose(ref.foothold(j, swing, state(t), robot)[:2], steps[j].swing_target[:2], atol=1e-9)
+        assert np.allclose(ref.foothold(j, swing, state(t), gait)[:2], steps[j].swing_target[:2], atol=1e-9)
         remaining = steps[j].t_start + steps[j].duration - t
-        off = ref.foothold(j, swing, state(t, dx=0.01, dvx=0.1), robot)
+        off = ref.foothold(j, swing, state(t, dx=0.01, dvx=0.1), gait)
         expected = 0.01 + 0.1 * remaining + ref.config.feedback_gain_s * 0.1
         assert off[0] - steps[j].swing_target[0] == pytest.approx(expected, abs=1e-9)
 
@@ -138,7 +149,7 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
     the stone) and comes down from it at SwingConfig.descend_mps."""
     ref = PlanReference(plan)
     schedule = plan_schedule(plan)
-    ref.schedule = schedule
+    gait = schedule
     ctl = LocomotionController(robot, schedule, ref)
     j = next(l for l in range(len(ref._on_stone)) if ref._on_stone[l])  # lands on a stepping stone
     foot = int(schedule.steps[j].swing_foot)
@@ -159,10 +170,10 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
 
     t_last = t_end - 1e-3
     swing_ref(t_last, 0.0)  # the swing's last tick
-    target = ref.foothold(j, foot, state(t_last, 0.0), robot)
+    target = ref.foothold(j, foot, state(t_last, 0.0), gait)
     late_s, ahead_m = 0.03, 0.05
     p_des = swing_ref(t_end + late_s, ahead_m)  # late, with the body 5 cm ahead of the plan
-    moved = ref.foothold(j, foot, state(t_end + late_s, ahead_m), robot)
+    moved = ref.foothold(j, foot, state(t_end + late_s, ahead_m), gait)
     assert abs(moved[0] - target[0]) > 0.01  # what the correction would do now
     np.testing.assert_allclose(p_des[:2], target[:2], atol=1e-12)
     descend = ctl.config.swing.descend_mps

@@ -357,7 +357,7 @@ WALK_DT_CYCLE_S = (0.03, 0.035, 0.025, 0.04)
 @pytest.fixture(scope="module")
 def walking_wbc_calls(robot):
     """Every tick's WBC input of 3 s of flat walking at 1 m/s (step period changing every step)."""
-    from afmpc.reference import SpeedProfile, VelocityReference
+    from afmpc.factory import WalkOptions, policy_controller
 
     terrain = Terrain(
         (
@@ -368,9 +368,8 @@ def walking_wbc_calls(robot):
     sim = Simulator(terrain, robot)
     st = sim.state()
     settle = 0.2
-    sched = GaitSchedule.walking([WALK_DT_CYCLE_S[i % 4] for i in range(40)], settle_s=settle)
-    ref = VelocityReference(robot, sched, SpeedProfile(1.0, start_s=settle, ramp_s=1.0), st.x[3:6])
-    ctl = LocomotionController(robot, sched, ref, ControllerConfig())
+    options = WalkOptions(mode="fixed", speed_mps=1.0, settle_s=settle)
+    ctl = policy_controller(robot, st, options, terrain, [WALK_DT_CYCLE_S[i % 4] for i in range(40)])
     calls = []
     solve = ctl.wbc.solve
 

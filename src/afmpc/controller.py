@@ -8,46 +8,23 @@ In the *MPC-only* mode the stance torques are tau = -J^T u (the authors' earlier
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
-from afmpc.dynamics import SrbParams, foot_input_index
+from afmpc.dynamics import GRAVITY, foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
+from afmpc.reference import Reference
 from afmpc.swing import SwingConfig, swing_force, swing_trajectory
 from afmpc.types import BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
 CONTROLLERS = ("mpc", "mpc+wbc")
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-GRAVITY_MPS2 = 9.81
-
-
-class Reference(Protocol):
-    """What the controller tracks: a body trajectory and the footholds of every step."""
-
-    def body(self, t: float, state: RobotState) -> BodyTarget:
-        """Desired trunk CoM and orientation at time t (the 1 kHz reference)."""
-        ...
-
-    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
-        """MPC reference states (len(t), 12) at the given times."""
-        ...
-
-    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
-        """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
-        ...
-
-    def stance_cop(
-        self, step_index: int, foot: int, foot_x: float | None = None
-    ) -> tuple[float, float] | None:
-        """Centre-of-pressure range of ``foot`` standing during step ``step_index`` relative to its
-        foot_center, which is at ``foot_x`` (None: where planned) (None: whole foot)."""
-        ...
+GRAVITY_MPS2 = float(-GRAVITY[2])
 
 
 @dataclass(frozen=True)
@@ -126,17 +103,6 @@ class ControllerConfig:
             raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 
 
-def controller_config(
-    controller: str = "mpc+wbc", mpc_inertia: tuple[float, float, float] | None = None
-) -> ControllerConfig:
-    """Default settings with the two choices the command line exposes: the torque mapping and the
-    MPC rigid body's inertia (diagonal, kg m^2; None: the authors')."""
-    mpc = MpcConfig()
-    if mpc_inertia is not None:
-        mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(mpc_inertia)))
-    return ControllerConfig(controller=controller, mpc=mpc)
-
-
 @dataclass
 class ControlInfo:
     """Signals of one control tick, for logging."""
@@ -180,10 +146,8 @@ class LocomotionController:
         self.wbc_failures = 0
 
     def set_schedule(self, schedule: GaitSchedule) -> None:
-        """Replace the gait schedule (periods chosen online); the reference follows it too."""
+        """Replace the gait schedule (periods chosen online); the reference reads it with every query."""
         self.schedule = schedule
-        if hasattr(self.reference, "schedule"):
-            self.reference.schedule = schedule
         self._sample = -1  # re-solve the MPC at once with the new sampling times
 
     # ------------------------------------------------------------------ MPC
@@ -195,13 +159,14 @@ class LocomotionController:
         out = np.empty((k, 2, 3))
         phase_now = self.schedule.phase_at(state.t)
         for n in range(k):
-            _, step, j = self.schedule._sample(i0 + n)
+            sample = self.schedule.sample(i0 + n)
+            j = sample.step_index
             for foot in range(2):
-                if contact[n, foot] and (j == phase_now.step_index or step.contact == (True, True)):
+                if contact[n, foot] and (j == phase_now.step_index or sample.step.contact == (True, True)):
                     out[n, foot] = p_feet_now[foot]
                 elif contact[n, foot]:
                     # Lands at the end of the previous step's swing.
-                    out[n, foot] = self.reference.foothold(j - 1, foot, state, self.robot)
+                    out[n, foot] = self.reference.foothold(j - 1, foot, state, self.schedule)
                 else:
                     out[n, foot] = p_feet_now[foot]  # unused: a swing foot has no input
         return out
@@ -215,7 +180,7 @@ class LocomotionController:
         out = np.empty((contact.shape[0], 2, 2))
         narrowed = False
         for n in range(contact.shape[0]):
-            _, _, j = self.schedule._sample(i0 + n)
+            j = self.schedule.sample(i0 + n).step_index
             for foot in range(2):
                 cop = None
                 if contact[n, foot]:
@@ -240,9 +205,8 @@ class LocomotionController:
     def _adapt_timing(self, state: RobotState, phase, p_feet: np.ndarray):
         """Resize the current step (see :class:`StepTiming`); returns the (new) gait phase."""
         cfg = self.config.step_timing
-        touchdown_dcm = getattr(self.reference, "touchdown_dcm", None)
         j, step = phase.step_index, phase.step
-        if not cfg.enabled or touchdown_dcm is None or step.swing_foot is None:
+        if not cfg.enabled or step.swing_foot is None:
             return phase
         if j >= len(self.schedule.steps) or phase.phase > cfg.freeze_phase:
             return phase
@@ -251,12 +215,12 @@ class LocomotionController:
         x0, _ = self._mpc_state(state)
         h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
         omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
-        d_plan = touchdown_dcm(j, omega)
+        d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
         if d_plan is None:
             return phase
         cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]))
         c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
-        target = self.reference.foothold(j, swing, state, self.robot)[0]
+        target = self.reference.foothold(j, swing, state, self.schedule)[0]
         num = target + d_plan - c
         den = x0[3] + x0[9] / omega - c
         planned = self._planned_duration[j]
@@ -282,7 +246,7 @@ class LocomotionController:
         k = self.config.mpc.horizon
         dt, contact, t_start = self.schedule.horizon(i0, k)
         t_end = t_start + dt
-        x_ref = self.reference.x_ref(t_end, state)
+        x_ref = self.reference.x_ref(t_end, state, self.schedule)
         p_feet = self._predicted_feet(state, p_feet_now, i0, contact)
         cop = self._horizon_cop(i0, contact, p_feet)
         x0, com_offset = self._mpc_state(state)
@@ -324,7 +288,7 @@ class LocomotionController:
             if late and land in self._landing:
                 p1 = self._landing[land]
             else:
-                p1 = self.reference.foothold(landing_step, foot, state, self.robot)
+                p1 = self.reference.foothold(landing_step, foot, state, self.schedule)
                 self._landing[land] = p1
             T = phase.step.duration_s
             if late:
@@ -366,7 +330,7 @@ class LocomotionController:
             if not stance[foot]:
                 u_mpc[foot_input_index(foot)] = 0.0
         swing = self._swing_references(state, phase, scheduled, stance, p_feet)
-        target = self.reference.body(state.t, state)
+        target = self.reference.body(state.t, state, self.schedule)
 
         tau = np.zeros(10)
         wbc_ms = 0.0

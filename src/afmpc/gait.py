@@ -48,6 +48,20 @@ class Step:
 
 
 @dataclass(frozen=True)
+class Sample:
+    """One MPC sampling interval of the schedule.
+
+    Attributes:
+        dt_s: its sampling time [s]; step: the gait phase it belongs to; step_index: that phase's
+            index (past the end of the schedule: virtual steps that keep alternating).
+    """
+
+    dt_s: float
+    step: Step
+    step_index: int
+
+
+@dataclass(frozen=True)
 class GaitPhase:
     """Where the gait is at a time t."""
 
@@ -131,18 +145,18 @@ class GaitSchedule:
         extra = (t - self.sample_t[-1]) / self.steps[-1].dt_s
         return len(self.sample_dt) + int(extra + 1e-9)
 
-    def _sample(self, i: int) -> tuple[float, Step, int]:
-        """dt, step and step index of sampling interval i, extending the last two steps."""
+    def sample(self, i: int) -> Sample:
+        """Sampling interval i, past the end extending the last two steps."""
         if i < len(self.sample_dt):
             j = int(self.sample_step[i])
-            return float(self.sample_dt[i]), self.steps[j], j
+            return Sample(float(self.sample_dt[i]), self.steps[j], j)
         # Past the end: alternate the final step's stance pattern (keeps walking in place).
         last = self.steps[-1]
         over = i - len(self.sample_dt)
         k = over // last.n_samples
         j = len(self.steps) + k
         contact = last.contact if (k % 2 == 1 or all(last.contact)) else last.contact[::-1]
-        return last.dt_s, Step(last.dt_s, last.n_samples, contact), j
+        return Sample(last.dt_s, Step(last.dt_s, last.n_samples, contact), j)
 
     def sample_start(self, i: int) -> float:
         """Start time of sampling interval i [s]."""
@@ -152,7 +166,8 @@ class GaitSchedule:
 
     def phase_at(self, t: float) -> GaitPhase:
         i = self.sample_at(t)
-        _, step, j = self._sample(i)
+        s = self.sample(i)
+        step, j = s.step, s.step_index
         if j < len(self.steps):
             t0 = float(self.step_t[j])
         else:
@@ -166,8 +181,9 @@ class GaitSchedule:
         contact = np.empty((k, 2), bool)
         t = np.empty(k)
         for n in range(k):
-            dt[n], step, _ = self._sample(i0 + n)
-            contact[n] = step.contact
+            s = self.sample(i0 + n)
+            dt[n] = s.dt_s
+            contact[n] = s.step.contact
             t[n] = self.sample_start(i0 + n)
         return dt, contact, t
 

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -19,8 +20,42 @@ from afmpc.swing import foothold
 from afmpc.types import BodyTarget, RobotState
 
 
+class Reference(ABC):
+    """What the controller tracks: a body trajectory and the footholds of every step.
+
+    Every method the controller calls is declared here; a reference is read, never written, by the
+    controller. The gait schedule the controller runs (it resizes steps online) is passed to each
+    query, so a reference that follows the plan by step phase sees the same steps as the MPC.
+    """
+
+    @abstractmethod
+    def body(self, t: float, state: RobotState, gait: GaitSchedule) -> BodyTarget:
+        """Desired trunk CoM and orientation at time t (the 1 kHz reference)."""
+
+    @abstractmethod
+    def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
+        """MPC reference states (len(t), 12) at the given times."""
+
+    @abstractmethod
+    def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
+        """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
+
+    def stance_cop(
+        self, step_index: int, foot: int, foot_x: float | None = None
+    ) -> tuple[float, float] | None:
+        """Centre-of-pressure range of ``foot`` standing during step ``step_index``, relative to its
+        foot_center at ``foot_x`` (None: where planned); None: the whole foot (flat ground)."""
+        return None
+
+    def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:
+        """The planned divergent component x + v/omega at the touchdown ending step
+        ``step_index``, along x relative to that touchdown's foothold [m]; None: the reference has
+        no plan to time steps by (the controller then keeps the scheduled durations)."""
+        return None
+
+
 @dataclass(frozen=True)
-class HeightReference:
+class HeightReference(Reference):
     """Double stance, feet fixed, z(t) = z0 + e(t) amplitude sin(2 pi f (t - start)) after ``start_s``.
 
     The envelope e rises smoothly from 0 to 1 over ``ramp_s`` (a smoothstep), so the command starts
@@ -51,13 +86,13 @@ class HeightReference:
         ddz = A * (dde * s + 2 * de * w * c - e * w * w * s)
         return z, dz, ddz
 
-    def body(self, t: float, state: RobotState) -> BodyTarget:
+    def body(self, t: float, state: RobotState, gait: GaitSchedule) -> BodyTarget:
         z, dz, ddz = self.height(np.array([t]))
         p = self.p0.copy()
         p[2] = z[0]
         return BodyTarget(p=p, v=np.array([0.0, 0.0, dz[0]]), a=np.array([0.0, 0.0, ddz[0]]))
 
-    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+    def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
         z, dz, _ = self.height(t)
         x = np.zeros((len(t), 12))
         x[:, 3:6] = self.p0
@@ -65,11 +100,8 @@ class HeightReference:
         x[:, 11] = dz
         return x
 
-    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
+    def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
         return self.feet[foot]
-
-    def stance_cop(self, step_index: int, foot: int, foot_x: float | None = None) -> None:
-        return None  # flat ground: the whole foot
 
 
 @dataclass(frozen=True)
@@ -96,7 +128,7 @@ class SpeedProfile:
         return self.speed_mps * (0.5 * ramp**2 / self.ramp_s + np.maximum(tr - self.ramp_s, 0.0))
 
 
-class VelocityReference:
+class VelocityReference(Reference):
     """Walking at a commanded speed along +x at constant height, footholds from the policy.
 
     The position reference integrates the speed command but is kept within ``max_lead_m`` of the
@@ -107,15 +139,12 @@ class VelocityReference:
     def __init__(
         self,
         robot: RobotModel,
-        schedule: GaitSchedule,
         profile: SpeedProfile,
         p0: np.ndarray,
+        feedback_gain_s: float,
         ground_height: Callable[[float], float] = lambda x: 0.0,
-        feedback_gain_s: float = 0.03,
         max_lead_m: float = 0.10,
     ) -> None:
-        self.robot = robot
-        self.schedule = schedule
         self.profile = profile
         self.p0 = np.asarray(p0, float).copy()
         self.ground_height = ground_height
@@ -137,23 +166,22 @@ class VelocityReference:
         p[:, 0] -= shift  # keep the reference within max_lead of the robot
         return p
 
-    def body(self, t: float, state: RobotState) -> BodyTarget:
+    def body(self, t: float, state: RobotState, gait: GaitSchedule) -> BodyTarget:
         p = self._p_ref(np.array([t]), state)[0]
         v = np.array([float(self.profile.speed(t)), 0.0, 0.0])
         return BodyTarget(p=p, v=v)
 
-    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
+    def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
         x = np.zeros((len(t), 12))
         x[:, 3:6] = self._p_ref(t, state)
         x[:, 9] = self.profile.speed(t)
         return x
 
-    def stance_cop(self, step_index: int, foot: int, foot_x: float | None = None) -> None:
-        return None  # the policy modes do not know stone sizes: the whole foot
+    def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
+        """Touchdown point of ``foot`` at the end of step ``step_index``'s swing (eq. 6g + feedback).
 
-    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
-        """Touchdown point of ``foot`` at the end of step ``step_index``'s swing (eq. 6g + feedback)."""
-        sched = self.schedule
+        The policy modes do not know stone sizes: :meth:`stance_cop` keeps the whole foot."""
+        sched = gait
         t_td = sched.step_end(step_index)
         t_stance = sched.step_duration(step_index + 1)
         t_prev = sched.step_duration(step_index)

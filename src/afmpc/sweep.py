@@ -35,16 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from afmpc.controller import controller_config
-from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are part of this API)
-    MODES,
+from afmpc.episode import run_walk
+from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
+from afmpc.factory import MODES, WalkOptions, controller_config
+from afmpc.metrics import (  # noqa: F401  (Landing and the foothold helpers are part of this API)
     Landing,
-    WalkOptions,
     foothold_errors,
     planned_landings,
-    run_walk,
 )
-from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
 from afmpc.terrain import Terrain, generate_course
 
 #: Thread counts of the numerical libraries in the workers: the sweep uses the cores with processes,
@@ -236,7 +234,8 @@ def _walk(task: CourseTask, record: dict[str, Any], progress: bool):
             except (InfeasiblePlanError, SolverError) as exc:
                 return _failed(record, f"plan failed: {exc}", stepping), None
             record["plan"] = _plan_report(plan)
-        summary, episode, _ = run_walk(terrain, options, progress=progress, plan=plan)
+        result, episode = run_walk(terrain, options, progress=progress, plan=plan)
+        summary = result.to_dict()
     except AfmpcError as exc:
         return _failed(record, f"error: {exc}", stepping), None
     except Exception as exc:  # a bug on one course must not end a long sweep; the record keeps it

@@ -8,15 +8,14 @@ the final velocity and the footholds continue with the final stride.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from afmpc.contact import foot_geometry
-from afmpc.controller import LocomotionController
+from afmpc.contact import ContactLimits, foot_geometry
 from afmpc.gait import GaitSchedule
-from afmpc.model import RobotModel
 from afmpc.plan import Plan
+from afmpc.reference import Reference
 from afmpc.swing import foothold
 from afmpc.types import BodyTarget, RobotState
 
@@ -46,11 +45,8 @@ class TrackingConfig:
             of 0.05 caught more sideways drifts (seeds 2000-2099: 94 instead of 91 successes,
             seeds 3000-3099: 90 instead of 87).
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
-        cop_stone_margin: share of the nominal stone's half length the centre of pressure may use
-            (true stones are 0.04-0.10 m; the nominal map says 0.07 m). 0.4 (+-1.4 cm) keeps it on
-            a 4 cm stone with a few mm to spare; 0.6 (+-2.1 cm, past the edge of the smallest
-            stones) reached 84/96 stones and 6/16 goals on 16 true courses, 0.4 96/96 and 9/16
-            (with the planner's ``TrajOptOptions.stone_cop_half_m`` set alike).
+        limits: the contact limits the MPC uses: their ``stone_cop_margin`` is the share of the
+            nominal stone's half length the centre of pressure may use on a stepping stone.
     """
 
     feedback_gain_s: float = 0.24
@@ -59,11 +55,11 @@ class TrackingConfig:
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.10
     min_width_m: float = 0.04
-    cop_stone_margin: float = 0.4
+    limits: ContactLimits = field(default_factory=ContactLimits)
 
 
-class PlanReference:
-    """A :class:`afmpc.controller.Reference` that reads an optimized :class:`Plan`."""
+class PlanReference(Reference):
+    """A :class:`afmpc.reference.Reference` that reads an optimized :class:`Plan`."""
 
     def __init__(self, plan: Plan, config: TrackingConfig | None = None, settle_s: float = 0.0) -> None:
         self.plan = plan
@@ -79,7 +75,7 @@ class PlanReference:
         stones = np.asarray(plan.step_stone)[1 : len(steps) + 1]
         self._on_stone = (stones > 0) & (stones < n_stones - 1)
         self._t_td = np.array([s.t_start + s.duration for s in steps])
-        # Stance foothold of each step on a stepping stone: (stone centre, planned foot centre, half size).
+        # Stance foothold of each step on a stepping stone: (stone centre, planned foot centre, size).
         nominal = plan.terrain().nominal()
         self._stance_foot = [s.stance for s in steps]
         self._stance_stone: list[tuple[float, float, float] | None] = []
@@ -87,7 +83,7 @@ class PlanReference:
             k = int(step.stone)
             if 0 < k < n_stones - 1:
                 st = nominal.stones[k]
-                self._stance_stone.append((st.x, float(step.foothold[0]), 0.5 * st.size_x))
+                self._stance_stone.append((st.x, float(step.foothold[0]), st.size_x))
             else:
                 self._stance_stone.append(None)
         terrain = plan.terrain()
@@ -108,23 +104,19 @@ class PlanReference:
         self._t_end = plan.duration
         self._t_start = np.array([s.t_start for s in steps])
         self._duration = np.array([s.duration for s in steps])
-        #: The controller's gait schedule; when the controller resizes steps (its step timing), the
-        #: plan is followed by step phase rather than by time.
-        self.schedule: GaitSchedule | None = None
 
-    def plan_time(self, t: float) -> float:
-        """Plan time at controller time t: within a step, the same phase of the planned step."""
-        if self.schedule is None:
-            return max(t - self.settle_s, 0.0)
-        phase = self.schedule.phase_at(t)
+    def plan_time(self, t: float, gait: GaitSchedule) -> float:
+        """Plan time at controller time t: within a step, the same phase of the planned step (the
+        controller resizes steps online, so the plan is followed by step phase, not by time)."""
+        phase = gait.phase_at(t)
         j = phase.step_index - self._step_offset
         if j < 0:
             return 0.0
         if j < len(self._t_start):
             return float(self._t_start[j] + phase.phase * self._duration[j])
-        return self._t_end + (t - self.schedule.step_end(len(self._t_start) - 1 + self._step_offset))
+        return self._t_end + (t - gait.step_end(len(self._t_start) - 1 + self._step_offset))
 
-    def touchdown_dcm(self, step_index: int, omega: float) -> float | None:
+    def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:
         """The plan's divergent component x + v/omega at the touchdown ending step ``step_index``,
         along x relative to the planned foothold of that touchdown [m]; None outside the plan."""
         l = step_index - self._step_offset
@@ -133,9 +125,9 @@ class PlanReference:
         x = self._x_plan(float(self._t_td[l]))
         return float(x[3] + x[9] / omega - self._targets[l][0])
 
-    def _x(self, t: float) -> np.ndarray:
+    def _x(self, t: float, gait: GaitSchedule) -> np.ndarray:
         """The plan's state at controller time t (the initial knot during the settle phase)."""
-        return self._x_plan(self.plan_time(t))
+        return self._x_plan(self.plan_time(t, gait))
 
     def _x_plan(self, t: float) -> np.ndarray:
         """The plan's state at plan time t, continued at the final velocity after its end."""
@@ -150,8 +142,8 @@ class PlanReference:
         self, step_index: int, foot: int, foot_x: float | None = None
     ) -> tuple[float, float] | None:
         """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
-        ``cop_stone_margin``), measured from the foot centre at ``foot_x`` (None: the planned one);
-        on a platform: the whole foot."""
+        the limits' ``stone_cop_margin``), measured from the foot centre at ``foot_x`` (None: the
+        planned one); on a platform: the whole foot."""
         step_index -= self._step_offset
         if step_index < 0:
             return None
@@ -162,29 +154,26 @@ class PlanReference:
         stone = self._stance_stone[step_index]
         if stone is None:
             return None
-        stone_x, planned_x, half = stone
-        centre = stone_x - (planned_x if foot_x is None else foot_x)
-        half *= self.config.cop_stone_margin
-        return centre - half, centre + half
+        stone_x, planned_x, size_x = stone
+        return self.config.limits.stone_cop_interval(
+            stone_x, size_x, planned_x if foot_x is None else foot_x
+        )
 
-    def body(self, t: float, state: RobotState) -> BodyTarget:
-        x = self._x(t)
+    def body(self, t: float, state: RobotState, gait: GaitSchedule) -> BodyTarget:
+        x = self._x(t, gait)
         return BodyTarget(p=x[3:6], v=x[9:12], rpy=x[0:3], omega=x[6:9])
 
-    def x_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
-        return np.array([self._x(float(ti)) for ti in t])
+    def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
+        return np.array([self._x(float(ti), gait) for ti in t])
 
-    def foothold(self, step_index: int, foot: int, state: RobotState, robot: RobotModel) -> np.ndarray:
+    def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
         step_index -= self._step_offset
         if step_index < 0:  # the settle phase: both feet where the plan starts
             return self.plan.p_foot[0, foot].copy()
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            if self.schedule is None:
-                t_td = float(self._t_td[step_index]) + self.settle_s
-            else:
-                t_td = self.schedule.step_end(step_index + self._step_offset)
+            t_td = gait.step_end(step_index + self._step_offset)
             # The body's error against the plan now, carried to touchdown: a body ahead of (or faster
             # than) the plan needs its foot further ahead to brake, as the policy of eq. 6g would
             # place it. (Not the body's straight-line prediction against the plan's touchdown state,
@@ -193,7 +182,7 @@ class PlanReference:
             # 1.60 m/s on average over the stones of 100 courses (seeds 3000-3099) instead of 1.55;
             # 88 and 87 of them succeeded.)
             remaining = max(t_td - state.t, 0.0)
-            x_now = self._x(state.t)
+            x_now = self._x(state.t, gait)
             e_p, e_v = state.x[3:5] - x_now[3:5], state.x[9:11] - x_now[9:11]
             correction = (e_p + e_v * remaining) * cfg.position_gain + cfg.feedback_gain_s * e_v
             if self._on_stone[step_index]:
@@ -235,12 +224,3 @@ def plan_schedule(plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03) 
         settle_dt_s=settle_dt_s,
     )
 
-
-def plan_controller(robot: RobotModel, plan: Plan, options, state: RobotState) -> LocomotionController:
-    """The loop of the optimized mode for ``plan`` (options: :class:`afmpc.episode.WalkOptions`)."""
-    settle = options.plan_settle_s
-    schedule = plan_schedule(plan, settle, options.fixed_dt_s)
-    settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
-    reference = PlanReference(plan, settle_s=settle)
-    reference.schedule = schedule
-    return LocomotionController(robot, schedule, reference, options.controller)

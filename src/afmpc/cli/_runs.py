@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 
 from afmpc.controller import CONTROLLERS, ControllerConfig
-from afmpc.controller import controller_config as make_controller_config
 from afmpc.errors import AfmpcError
+from afmpc.factory import controller_config as make_controller_config
 from afmpc.sweep import jsonable
 
 

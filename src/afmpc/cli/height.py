@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
             mpc_dt_s=args.mpc_dt,
             controller=controller_config(args, name),
         )
-        summary, ep = run_height(opts, progress=True)
+        result, ep = run_height(opts, progress=True)
+        summary = result.to_dict()
         summaries[name] = summary
         logs[{"mpc": "MPC only", "mpc+wbc": "MPC+WBC"}[name]] = ep.log
         tag = name.replace("+", "_")

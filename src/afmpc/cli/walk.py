@@ -74,8 +74,9 @@ def run(args: argparse.Namespace) -> int:
     plan = None
     if mode == "optimized":
         plan = _get_plan(args, terrain, out)
-    summary, ep, _ = run_walk(terrain, options, progress=True, plan=plan)
-    summary["course"] = label
+    result, ep = run_walk(terrain, options, progress=True, plan=plan)
+    result.course = label
+    summary = result.to_dict()
     np.savez_compressed(out / "log.npz", **ep.log)
     if terrain is not None:
         terrain.save(out / "course.json")
@@ -116,7 +117,7 @@ def _plots(log, terrain, plan, out: Path) -> None:
 
 
 def _video(log, terrain, out: Path) -> None:
-    from afmpc.episode import flat_terrain
+    from afmpc.factory import flat_terrain
     from afmpc.scene import build_scene
     from afmpc.viz import write_video
 

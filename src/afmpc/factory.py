@@ -1,0 +1,268 @@
+"""One controller factory per walking mode: what ``afmpc walk``, the sweep, the benchmarks and the
+tests run is built here, from the same options, so a benchmark measures the controller users run.
+
+Walking modes (the paper's three cases):
+
+* ``fixed``: the same sampling time every step (0.03 s, a 0.3 s gait cycle), footholds from the
+  inverted-pendulum policy (case 1);
+* ``manual``: adaptive frequency with periods picked step by step from the stone ahead, gap / speed
+  clipped to the dt bounds, footholds still from the policy (case 2);
+* ``optimized``: the trajectory optimization's plan on the nominal map, tracked by the MPC (its dt
+  sequence and CoM path), the swing legs (its footholds) and the WBC (its 1 kHz CoM path) (case 3).
+
+And the double-stance height experiment (Fig. 5): :func:`height_controller`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP
+from afmpc.controller import ControllerConfig, LocomotionController
+from afmpc.dynamics import SrbParams
+from afmpc.errors import ConfigError
+from afmpc.gait import GaitSchedule
+from afmpc.model import RobotModel
+from afmpc.mpc import MpcConfig
+from afmpc.plan import Plan
+from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
+from afmpc.terrain import Stone, Terrain
+from afmpc.tracking import PlanReference, plan_schedule
+from afmpc.types import RobotState
+
+MODES = ("fixed", "manual", "optimized")
+
+
+def controller_config(
+    controller: str = "mpc+wbc", mpc_inertia: tuple[float, float, float] | None = None
+) -> ControllerConfig:
+    """Default settings with the two choices the command line exposes: the torque mapping and the
+    MPC rigid body's inertia (diagonal, kg m^2; None: the authors')."""
+    mpc = MpcConfig()
+    if mpc_inertia is not None:
+        mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(mpc_inertia)))
+    return ControllerConfig(controller=controller, mpc=mpc)
+
+
+@dataclass(frozen=True)
+class WalkOptions:
+    """Options of a walking run.
+
+    Attributes:
+        mode: "fixed", "manual" or "optimized".
+        speed_mps: commanded forward speed [m/s].
+        duration_s: simulated time limit [s]; None: until success or ``max_duration_s``.
+        fixed_dt_s: sampling time of the fixed mode and of the run-up in the manual mode [s].
+        settle_s: double stance before the first step (fixed and manual modes) [s].
+        plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
+            measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
+        ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s].
+        max_duration_s: hard cap on the simulated time [s].
+        controller: controller settings (MPC, WBC, swing).
+    """
+
+    mode: str = "optimized"
+    speed_mps: float = 1.5
+    duration_s: float | None = None
+    fixed_dt_s: float = 0.03
+    settle_s: float = 0.2
+    plan_settle_s: float = 0.0
+    ramp_s: float = 1.0
+    max_duration_s: float = 30.0
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if not 0.1 <= self.speed_mps <= 2.5:
+            raise ConfigError(f"speed must be in [0.1, 2.5] m/s, got {self.speed_mps}")
+        if not DT_MIN_S <= self.fixed_dt_s <= DT_MAX_S:
+            raise ConfigError(f"fixed dt must be in [{DT_MIN_S}, {DT_MAX_S}] s, got {self.fixed_dt_s}")
+        if self.duration_s is not None and not 0.0 < self.duration_s <= 600.0:
+            raise ConfigError(f"duration must be in (0, 600] s, got {self.duration_s}")
+
+    @property
+    def time_limit_s(self) -> float:
+        """Simulated time the run may take [s]."""
+        return self.duration_s if self.duration_s is not None else self.max_duration_s
+
+
+@dataclass(frozen=True)
+class HeightOptions:
+    """The double-stance height-tracking experiment.
+
+    Attributes:
+        amplitude_m, frequency_hz: sinusoidal CoM height command z0 + A sin(2 pi f t).
+        duration_s: simulated time [s]; start_s: when the sinusoid starts [s].
+        mpc_dt_s: MPC sampling time while standing [s] (the MPC runs at 1 / mpc_dt_s Hz).
+    """
+
+    amplitude_m: float = 0.05
+    frequency_hz: float = 2.0
+    duration_s: float = 6.0
+    start_s: float = 0.5
+    mpc_dt_s: float = 0.04
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.amplitude_m <= 0.12:
+            raise ConfigError(f"amplitude must be in [0, 0.12] m, got {self.amplitude_m}")
+        if not 0.0 < self.frequency_hz <= 5.0:
+            raise ConfigError(f"frequency must be in (0, 5] Hz, got {self.frequency_hz}")
+        if not 0.0 < self.duration_s <= 120.0:
+            raise ConfigError(f"duration must be in (0, 120] s, got {self.duration_s}")
+        if not DT_MIN_S <= self.mpc_dt_s <= DT_MAX_S:
+            raise ConfigError(f"MPC dt must be in [{DT_MIN_S}, {DT_MAX_S}] s, got {self.mpc_dt_s}")
+
+
+def flat_terrain(length_m: float = 25.0) -> Terrain:
+    """A long flat start platform and a goal platform: walking on flat ground."""
+    start = Stone(x=length_m / 2.0 - 0.2, top=0.0, size_x=length_m, size_y=1.0, shape="flat")
+    goal = Stone(x=length_m + 0.3, top=0.0, size_x=1.0, size_y=1.0, shape="flat")
+    return Terrain((start, goal))
+
+
+def nominal_height(terrain: Terrain) -> Callable[[float], float]:
+    """Foot-height lookup the policy modes use: the nominal map (start platform height)."""
+    top = terrain.start.top
+    return lambda x: top
+
+
+#: Called before every control tick with the simulator and the controller (the manual mode's
+#: period picker): (sim, controller) -> None.
+OnTick = Callable[[object, LocomotionController], None]
+
+
+@dataclass
+class WalkSetup:
+    """A walking controller ready to run, and the per-tick hook its mode needs (or None)."""
+
+    controller: LocomotionController
+    on_tick: OnTick | None = None
+
+
+class ManualPeriods:
+    """Case 2: at each step's start, the period is the gap to the stone ahead over the speed.
+
+    The stone ahead of the stance foot is the first stepping stone (or the goal platform) whose
+    centre lies at least ``min_step_m`` ahead; while it is farther than one longest step the run-up
+    keeps the fixed period. Future steps get the periods of the following gaps, so the MPC horizon
+    sees them.
+    """
+
+    def __init__(self, terrain: Terrain, speed_mps: float, run_up_dt_s: float, min_step_m: float = 0.08):
+        nominal = terrain.nominal()
+        self.targets = np.array([s.x for s in nominal.stepping_stones] + [nominal.goal.x_min + 0.1])
+        self.speed = speed_mps
+        self.run_up_dt = run_up_dt_s
+        self.min_step = min_step_m
+        self._last_step = -1
+
+    def periods_from(self, x_stance: float, n: int) -> list[float]:
+        """dt of the next ``n`` steps for a stance foot at ``x_stance``."""
+        out, x = [], x_stance
+        max_step = self.speed * KNOTS_PER_STEP * DT_MAX_S
+        for _ in range(n):
+            ahead = self.targets[self.targets > x + self.min_step]
+            if ahead.size == 0 or ahead[0] - x > max_step:
+                dt = self.run_up_dt
+                x += self.speed * KNOTS_PER_STEP * dt
+            else:
+                gap = ahead[0] - x
+                dt = float(np.clip(gap / self.speed / KNOTS_PER_STEP, DT_MIN_S, DT_MAX_S))
+                x = ahead[0]
+            out.append(dt)
+        return out
+
+    def __call__(self, sim, ctl: LocomotionController) -> None:
+        phase = ctl.schedule.phase_at(sim.time_s)
+        if phase.step_index == self._last_step or phase.step.swing_foot is None:
+            return
+        self._last_step = phase.step_index
+        stance = 1 - phase.step.swing_foot
+        ctl.robot.update(sim.state().q_pin)
+        x_stance = float(ctl.robot.foot_positions()[stance, 0])
+        old = ctl.schedule.steps
+        j = phase.step_index
+        if j >= len(old):
+            return
+        new_dt = self.periods_from(x_stance, len(old) - j)
+        steps = list(old[:j]) + [replace(s, dt_s=dt) for s, dt in zip(old[j:], new_dt, strict=True)]
+        ctl.set_schedule(GaitSchedule(steps))
+
+
+def policy_controller(
+    robot: RobotModel,
+    state: RobotState,
+    options: WalkOptions,
+    course: Terrain,
+    step_dt_s: Sequence[float] | None = None,
+) -> LocomotionController:
+    """The fixed and manual modes' loop: a speed command (ramped up after a settle phase) and the
+    inverted-pendulum foothold policy with the swing config's feedback gain.
+
+    ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout).
+    """
+    if step_dt_s is None:
+        n_steps = int(options.time_limit_s / (KNOTS_PER_STEP * DT_MIN_S)) + 10
+        step_dt_s = [options.fixed_dt_s] * n_steps
+    schedule = GaitSchedule.walking(step_dt_s, settle_s=options.settle_s, settle_dt_s=options.fixed_dt_s)
+    profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=options.ramp_s)
+    ref = VelocityReference(
+        robot,
+        profile,
+        state.x[3:6],
+        feedback_gain_s=options.controller.swing.feedback_gain_s,
+        ground_height=nominal_height(course),
+    )
+    return LocomotionController(robot, schedule, ref, options.controller)
+
+
+def plan_controller(robot: RobotModel, plan: Plan, options: WalkOptions) -> LocomotionController:
+    """The optimized mode's loop for ``plan``: its periods, CoM path and footholds."""
+    settle = options.plan_settle_s
+    schedule = plan_schedule(plan, settle, options.fixed_dt_s)
+    settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
+    reference = PlanReference(plan, settle_s=settle)
+    return LocomotionController(robot, schedule, reference, options.controller)
+
+
+def walk_controller(
+    robot: RobotModel,
+    state: RobotState,
+    course: Terrain,
+    options: WalkOptions,
+    plan: Plan | None = None,
+    flat: bool = False,
+) -> WalkSetup:
+    """The controller of ``options.mode`` for a robot starting in ``state`` on ``course``."""
+    if options.mode == "optimized":
+        if flat:
+            raise ConfigError("the optimized mode needs a course to plan on (use --terrain or --seed)")
+        if plan is None:
+            raise ConfigError("the optimized mode needs a plan")
+        return WalkSetup(plan_controller(robot, plan, options))
+    ctl = policy_controller(robot, state, options, course)
+    on_tick = None
+    if options.mode == "manual" and not flat:
+        on_tick = ManualPeriods(course, options.speed_mps, options.fixed_dt_s)
+    return WalkSetup(ctl, on_tick)
+
+
+def height_controller(
+    robot: RobotModel, state: RobotState, options: HeightOptions
+) -> tuple[LocomotionController, HeightReference]:
+    """The height experiment's loop: double stance, feet where they stand, the sinusoidal command."""
+    robot.update(state.q_pin)
+    ref = HeightReference(
+        p0=state.x[3:6].copy(),
+        feet=robot.foot_positions(),
+        amplitude_m=options.amplitude_m,
+        frequency_hz=options.frequency_hz,
+        start_s=options.start_s,
+    )
+    schedule = GaitSchedule.standing(options.duration_s + 1.0, options.mpc_dt_s)
+    return LocomotionController(robot, schedule, ref, options.controller), ref
