@@ -24,7 +24,9 @@ from afmpc.factory import (  # noqa: F401  (the options and terrains of a run ar
 from afmpc.metrics import (
     GOAL_MARGIN_M,
     GOAL_REACHED,
+    foot_pitch,
     foothold_errors,
+    plan_tracking,
     planned_landings,
     stepping_stone_error_median,
     touchdowns,
@@ -90,6 +92,7 @@ def simulate(
             contact=st.contact,
             stance=info.stance,
             foot=robot.foot_positions(),  # the controller updated the model for st
+            foot_pitch=foot_pitch(robot.foot_rotations()),
             foot_target=info.swing_target,
             p_ref=info.target.p,
             v_ref=info.target.v,
@@ -254,4 +257,5 @@ def summarize_walk(terrain: Terrain, ep: Episode, options: WalkOptions, flat: bo
         wbc_failures=ep.wbc_failures,
         real_time_factor=ep.real_time_factor,
         touchdowns=tds,
+        plan_tracking=plan_tracking(log, tds),
     )

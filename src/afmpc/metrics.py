@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from afmpc.contact import foot_geometry
-from afmpc.summary import FootholdError, Touchdown
+from afmpc.summary import FootholdError, PlanTracking, Touchdown
 from afmpc.terrain import Terrain
 
 #: The overlap of the line foot with a stone top that counts as standing on it [m].
@@ -57,6 +57,30 @@ def touchdowns(log: dict[str, np.ndarray], terrain: Terrain) -> list[Touchdown]:
             )
     out.sort(key=lambda td: td.t)
     return out
+
+
+def _rms(e: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(e)))) if e.size else float("nan")
+
+
+def plan_tracking(log: dict[str, np.ndarray], tds: Sequence[Touchdown]) -> PlanTracking:
+    """RMS CoM error against the logged reference (``p_ref``: the WBC's body target), RMS trunk
+    pitch, and the landing feet's pitch at their touchdowns (``foot_pitch`` channel)."""
+    x, p_ref = log["x"], log["p_ref"]
+    pitch_td = np.array([abs(log["foot_pitch"][td.tick, "LR".index(td.foot)]) for td in tds if td.tick >= 0])
+    return PlanTracking(
+        rms_com_x_m=_rms(x[:, 3] - p_ref[:, 0]),
+        rms_com_z_m=_rms(x[:, 5] - p_ref[:, 2]),
+        rms_pitch_rad=_rms(x[:, 1]),
+        touchdown_foot_pitch_median_rad=float(np.median(pitch_td)) if pitch_td.size else float("nan"),
+        touchdown_foot_pitch_max_rad=float(np.max(pitch_td)) if pitch_td.size else float("nan"),
+    )
+
+
+def foot_pitch(rotations: np.ndarray) -> np.ndarray:
+    """Pitch (2,) [rad] of each foot's x axis from its world rotation (2, 3, 3): positive = toe down."""
+    ax = rotations[:, :, 0]
+    return np.arctan2(-ax[:, 2], np.hypot(ax[:, 0], ax[:, 1]))
 
 
 def walk_outcome(fell: bool, reason: str, flat: bool, missed_footholds: int) -> tuple[bool, str]:

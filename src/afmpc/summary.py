@@ -62,6 +62,26 @@ class Touchdown:
 
 
 @dataclass(frozen=True)
+class PlanTracking:
+    """How closely the robot followed its reference (the plan, followed by step phase, in the
+    optimized mode; the speed command's body path in the others), over the whole run.
+
+    Attributes:
+        rms_com_x_m, rms_com_z_m: RMS error of the trunk CoM against the reference's trunk CoM along
+            x and z [m] (the same point: the planner's and the MPC's p_c).
+        rms_pitch_rad: RMS trunk pitch [rad].
+        touchdown_foot_pitch_median_rad, touchdown_foot_pitch_max_rad: median and largest |pitch|
+            of the landing foot at its touchdowns [rad] (positive pitch: toe down); NaN without one.
+    """
+
+    rms_com_x_m: float
+    rms_com_z_m: float
+    rms_pitch_rad: float
+    touchdown_foot_pitch_median_rad: float
+    touchdown_foot_pitch_max_rad: float
+
+
+@dataclass(frozen=True)
 class FootholdError:
     """A planned landing against the touchdown matched with it (:func:`afmpc.metrics.foothold_errors`).
 
@@ -108,6 +128,7 @@ class WalkSummary:
     wbc_failures: int
     real_time_factor: float
     touchdowns: list[Touchdown]
+    plan_tracking: PlanTracking | None = None
     footholds: list[FootholdError] | None = None
     foothold_error_median_m: float | None = None
     course: str | None = None

@@ -66,6 +66,7 @@ SUMMARY_FIELDS = (
     "mpc_failures",
     "wbc_failures",
     "real_time_factor",
+    "plan_tracking",
 )
 
 
