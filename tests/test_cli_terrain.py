@@ -51,7 +51,21 @@ def test_terrain_nominal_and_options(tmp_path) -> None:
     assert all(s.shape == "flat" and s.top == 0.0 for s in flat.stepping_stones)
 
 
+def test_terrain_platform_sets_the_run_up_and_keeps_the_stones(tmp_path) -> None:
+    """--platform M: the start platform is M long from the same rear edge (feet at x = 0), and the
+    stones keep their distances from its front edge (the platform length draws no random number)."""
+    default = Terrain.load(terrain_file(tmp_path, "d.json"))
+    short = Terrain.load(terrain_file(tmp_path, "s.json", "--platform", "0.6"))
+    assert short.start.size_x == pytest.approx(0.6)
+    assert short.start.x_min == pytest.approx(default.start.x_min)
+    shift = default.start.x_max - short.start.x_max
+    assert shift == pytest.approx(1.0)
+    for a, b in zip(default.stones[1:], short.stones[1:], strict=True):
+        assert a.x - b.x == pytest.approx(shift) and (a.top, a.size_x, a.shape) == (b.top, b.size_x, b.shape)
+
+
 @pytest.mark.parametrize("argv", [
+    ["--platform", "0.3"],
     ["--stones", "0"],
     ["--stones", "51"],
     ["--seed", "-1"],

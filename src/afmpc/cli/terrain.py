@@ -13,12 +13,22 @@ from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int
 from afmpc.errors import ConfigError, TerrainError
-from afmpc.terrain import MAX_TILT_RAD, SHAPES, CourseParams, Stone, Terrain, generate_course
+from afmpc.terrain import (
+    MAX_TILT_RAD,
+    MIN_START_LENGTH_M,
+    SHAPES,
+    START_FOOT_OFFSET_M,
+    CourseParams,
+    Stone,
+    Terrain,
+    generate_course,
+)
 
 DEFAULT_OUTPUT = "course.json"
 MAX_STONES = 50
 MAX_SEED = 2**32 - 1
 MAX_LENGTH_M = 2.0
+MAX_PLATFORM_M = 10.0  # a longer run-up than any speed needs
 """Upper bound of the distance and size options: far beyond the paper's courses, but finite."""
 
 _DEFAULTS = CourseParams()
@@ -88,6 +98,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--shapes", type=_shapes, default=d.shapes, metavar="LIST",
                    help=f"comma-separated top shapes to draw from: {', '.join(SHAPES)} "
                         f"(default: all)")
+    p.add_argument("--platform", type=bounded_float(MIN_START_LENGTH_M, MAX_PLATFORM_M, "--platform"),
+                   default=d.start_length_m, metavar="M",
+                   help=f"start platform length in m; the feet start {START_FOOT_OFFSET_M:g} m from its rear "
+                        f"edge, so the run-up to the first stone is about M - {START_FOOT_OFFSET_M:g} m "
+                        f"(at least {MIN_START_LENGTH_M:g}; default: {d.start_length_m:g})")
     p.add_argument("--tilt-max", type=bounded_float(0.0, MAX_TILT_RAD, "--tilt-max"),
                    default=d.tilt_max_rad, metavar="RAD",
                    help=f"tilted stones draw pitch and roll in ± this, in rad, at most {MAX_TILT_RAD:g} "
@@ -109,6 +124,7 @@ def course_params(args: argparse.Namespace) -> CourseParams:
         tilt_max_rad=args.tilt_max,
         radius_min_m=radius_min_m,
         radius_max_m=max(_DEFAULTS.radius_max_m, radius_min_m),
+        start_length_m=args.platform,
     )
 
 
