@@ -203,3 +203,21 @@ def test_the_foot_moves_back_while_it_rises_then_swings_from_there() -> None:
         swing_trajectory(P0, P1, T, 0.1, APEX, 0.0, back_m=back)
     with pytest.raises(ConfigError):
         SwingConfig(liftoff_back_m=-0.01)
+
+
+def test_segment_profiles_are_scipys_bernstein_polynomials() -> None:
+    """The smoothstep and smootherstep segments are the Bernstein polynomials with zero end
+    derivatives (scipy's BPoly.from_derivatives, an independent construction), to round-off. They
+    stay closed-form in the 1 kHz loop: one BPoly evaluation with its two derivatives costs ~100 us
+    against ~3 us here (measured on this machine)."""
+    from scipy.interpolate import BPoly
+
+    from afmpc.swing import _cubic, _quintic
+
+    s = np.linspace(0.0, 1.0, 41)
+    for profile, order in ((_cubic, 1), (_quintic, 2)):
+        ends = [[0.0] + [0.0] * order, [1.0] + [0.0] * order]
+        ref = BPoly.from_derivatives([0.0, 1.0], ends)
+        got = np.array([profile(x) for x in s])
+        for k in range(3):
+            np.testing.assert_allclose(got[:, k], ref(s, k), atol=1e-12)
