@@ -82,6 +82,9 @@ def test_height_writes_summary_and_plot(tmp_path, capsys) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["controller"] == "mpc+wbc" and summary["fell"] is False
     assert summary["duration_s"] == pytest.approx(1.0, abs=0.01)
-    assert 0.0 < summary["rms_height_error_m"] < summary["amplitude_m"]
+    # MPC + WBC tracks the 5 cm command within a millimetre (BENCHMARKS.md: 0.3 mm RMS, 0.6 mm max;
+    # the MPC-only controller 2.2 and 4.1 mm with a trunk-like inertia, and it falls with the default)
+    assert 0.0 < summary["rms_height_error_m"] < 1e-3
+    assert summary["max_height_error_m"] < 2e-3
     assert (out / "height_mpc_wbc.png").stat().st_size > 10_000
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith("wrote ")
