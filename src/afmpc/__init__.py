@@ -3,7 +3,11 @@
 Data flows one way: terrain -> trajopt (plan) -> gait/mpc -> wbc/swing -> sim.
 """
 
-from afmpc.errors import (
+from afmpc import reproducible
+
+reproducible.select_qp_build()  # before mpc.py and wbc.py import proxsuite (afmpc.reproducible)
+
+from afmpc.errors import (  # noqa: E402
     AfmpcError,
     ConfigError,
     IKError,

@@ -31,6 +31,7 @@ from afmpc.metrics import (
     walk_outcome,
 )
 from afmpc.model import RobotModel
+from afmpc.reproducible import blas_threads
 from afmpc.sim import Logger, Simulator
 from afmpc.summary import HeightSummary, RateRange, TimingStats, WalkSummary
 from afmpc.terrain import Terrain
@@ -73,45 +74,47 @@ def simulate(
         bar = tqdm(total=n_ticks, desc=desc, unit="ms", leave=False, mininterval=0.5)
     reason, fell = "duration reached", False
     t0 = time.perf_counter()
-    for _ in range(n_ticks):
-        if on_tick is not None:
-            on_tick(sim, controller)
-        st = sim.state()
-        tau, info = controller.step(st)
-        phase = controller.schedule.phase_at(st.t)
-        log.log(
-            t=st.t,
-            x=st.x,
-            qpos=sim.data.qpos[:17],
-            q=st.q,
-            tau=tau,
-            u=info.u_applied,
-            u_mpc=info.u_mpc,
-            contact=st.contact,
-            stance=info.stance,
-            foot=robot.foot_positions(),  # the controller updated the model for st
-            foot_target=info.swing_target,
-            p_ref=info.target.p,
-            v_ref=info.target.v,
-            mpc_solved=info.mpc_solved,
-            mpc_ms=info.mpc_ms,
-            wbc_ms=info.wbc_ms,
-            step_index=phase.step_index,
-            step_dt=phase.step.dt_s,
-            stone=[-1 if s is None else s for s in st.stone],
-        )
-        sim.step(tau)
-        if bar is not None:
-            bar.update(1)
-        why = sim.fall_reason()
-        if why is not None:
-            reason, fell = why, True
-            break
-        if stop is not None:
-            why = stop(sim)
+    # One BLAS thread: OpenBLAS rounds differently with its thread count (afmpc.reproducible).
+    with blas_threads(1):
+        for _ in range(n_ticks):
+            if on_tick is not None:
+                on_tick(sim, controller)
+            st = sim.state()
+            tau, info = controller.step(st)
+            phase = controller.schedule.phase_at(st.t)
+            log.log(
+                t=st.t,
+                x=st.x,
+                qpos=sim.data.qpos[:17],
+                q=st.q,
+                tau=tau,
+                u=info.u_applied,
+                u_mpc=info.u_mpc,
+                contact=st.contact,
+                stance=info.stance,
+                foot=robot.foot_positions(),  # the controller updated the model for st
+                foot_target=info.swing_target,
+                p_ref=info.target.p,
+                v_ref=info.target.v,
+                mpc_solved=info.mpc_solved,
+                mpc_ms=info.mpc_ms,
+                wbc_ms=info.wbc_ms,
+                step_index=phase.step_index,
+                step_dt=phase.step.dt_s,
+                stone=[-1 if s is None else s for s in st.stone],
+            )
+            sim.step(tau)
+            if bar is not None:
+                bar.update(1)
+            why = sim.fall_reason()
             if why is not None:
-                reason = why
+                reason, fell = why, True
                 break
+            if stop is not None:
+                why = stop(sim)
+                if why is not None:
+                    reason = why
+                    break
     wall = time.perf_counter() - t0
     if bar is not None:
         bar.close()
