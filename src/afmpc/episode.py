@@ -33,6 +33,7 @@ from afmpc.metrics import (
     walk_outcome,
 )
 from afmpc.model import RobotModel
+from afmpc.reproducible import blas_threads
 from afmpc.sim import Logger, Simulator
 from afmpc.summary import HeightSummary, RateRange, TimingStats, WalkSummary
 from afmpc.terrain import Terrain
@@ -64,7 +65,24 @@ def simulate(
     progress: bool = False,
     desc: str = "sim",
 ) -> Episode:
-    """Run the closed loop until ``duration_s``, a fall, or ``stop`` returns a reason."""
+    """Run the closed loop until ``duration_s``, a fall, or ``stop`` returns a reason.
+
+    The loop runs with one BLAS thread (:func:`afmpc.reproducible.blas_threads`): OpenBLAS rounds
+    differently with its thread count, and the loop's small products gain nothing from threads.
+    """
+    with blas_threads(1):
+        return _simulate(sim, controller, duration_s, stop, on_tick, progress, desc)
+
+
+def _simulate(
+    sim: Simulator,
+    controller: LocomotionController,
+    duration_s: float,
+    stop: Callable[[Simulator], str | None] | None,
+    on_tick: Callable[[Simulator, LocomotionController], None] | None,
+    progress: bool,
+    desc: str,
+) -> Episode:
     log = Logger()
     robot = controller.robot
     n_ticks = round(duration_s / sim.config.control_dt_s)
