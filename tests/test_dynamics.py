@@ -28,6 +28,7 @@ from afmpc.dynamics import (
     force_index,
     moment_index,
     skew,
+    skew_batch,
     srb_dynamics,
 )
 from afmpc.model import L_SELECT, rot_z
@@ -277,15 +278,29 @@ def test_skew():
         S = skew(a)
         assert np.array_equal(S, -S.T)
         assert np.abs(S @ b - np.cross(a, b)).max() < 1e-15
+    # the vectorized batch the MPC uses is pinocchio.skew row by row
+    v = rng.normal(size=(7, 3))
+    np.testing.assert_array_equal(skew_batch(v), np.array([pin.skew(r) for r in v]))
 
 
-def test_euler_zyx_matrix_matches_pinocchio():
+def test_euler_zyx_matrix_is_the_product_of_elementary_rotations():
+    """Pinocchio's rpyToMatrix (which euler_zyx_matrix calls) is R = Rz(yaw) Ry(pitch) Rx(roll)."""
     rng = np.random.default_rng(SEED + 12)
+
+    def elementary(axis: int, angle: float) -> np.ndarray:
+        c, s = np.cos(angle), np.sin(angle)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        return R
+
     for _ in range(20):
         rpy = rng.uniform([-np.pi, -np.pi / 2, -np.pi], [np.pi, np.pi / 2, np.pi])
         R = euler_zyx_matrix(*rpy)
-        assert np.abs(R - pin.rpy.rpyToMatrix(*rpy)).max() < 1e-15
-        assert np.abs(R.T @ R - np.eye(3)).max() < 1e-15
+        expected = elementary(2, rpy[2]) @ elementary(1, rpy[1]) @ elementary(0, rpy[0])
+        assert np.abs(R - expected).max() < 1e-15
+        # orthonormal to round-off: pinocchio multiplies three rotations, a few eps (measured 5 eps)
+        assert np.abs(R.T @ R - np.eye(3)).max() < 8 * np.finfo(float).eps
 
 
 def test_euler_rate_matrix_matches_rotation_derivative():

@@ -7,6 +7,14 @@ moments about the yaw frame's y and z axes (the paper's L selection).
 
 The legs are taken as massless: the planner and the MPC see the whole robot's mass on one body with
 a (larger than the trunk's) inertia that stands in for the legs.
+
+Discretization (:func:`discretize`, :func:`discrete_horizon_matrices`): exact (zero-order hold) for
+the *linear* model of eq. 2-3 with the yaw and the lever arms p_foot - p_c frozen at the step's
+start. It is not exact for eq. 1-3 themselves: over a step p_c moves by about pdot_c dt (3-7 cm at
+walking speed), so the lever arm of each force changes while the input is held, and the nonlinear
+model (:func:`srb_dynamics`) adds the full Euler-rate kinematics and the gyroscopic term;
+``tests/test_trajopt_continuous.py`` measures how far a plan's knots are from a continuous
+re-integration.
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from afmpc.model import L_SELECT, rot_z
 
@@ -144,7 +153,8 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 def discrete_step_matrices(
     yaw: float, p_c: np.ndarray, p_feet: np.ndarray, dt: float, params: SrbParams
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A[i], B[i] (15x15, 15x10) of eq. 9a: gravity-augmented model discretized with its own dt."""
+    """A[i], B[i] (15x15, 15x10) of eq. 9a: gravity-augmented model discretized with its own dt
+    (exact for the linear model with ``yaw`` and the lever arms ``p_feet - p_c`` held over dt)."""
     Ad, Bd = discrete_horizon_matrices(
         np.array([yaw]), np.asarray(p_c)[None], np.asarray(p_feet)[None], np.array([dt]), params
     )
@@ -207,7 +217,9 @@ def discrete_horizon_matrices(
 
 
 def skew_batch(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices (k, 3, 3) of vectors (k, 3)."""
+    """Cross-product matrices (k, 3, 3) of vectors (k, 3): ``pinocchio.skew`` of each row, in one
+    vectorized step (the MPC builds a horizon's every update; a Python loop over pin.skew is
+    slower)."""
     S = np.zeros((v.shape[0], 3, 3))
     S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
     S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
@@ -240,32 +252,16 @@ def srb_dynamics(x: np.ndarray, u: np.ndarray, p_feet: np.ndarray, params: SrbPa
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix: skew(a) @ b = a x b."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    """Cross-product matrix: skew(a) @ b = a x b (``pinocchio.skew``)."""
+    return pin.skew(np.asarray(v, float))
 
 
 def euler_zyx_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (``pinocchio.rpy.rpyToMatrix``)."""
+    return pin.rpy.rpyToMatrix(float(roll), float(pitch), float(yaw))
 
 
 def euler_rate_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """E^-1 with Theta_dot = E^-1 omega_world, ZYX Euler angles (singular at pitch = +-90 deg)."""
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    cp, tp = np.cos(pitch), np.tan(pitch)
-    return np.array(
-        [
-            [cy / cp, sy / cp, 0.0],
-            [-sy, cy, 0.0],
-            [cy * tp, sy * tp, 1.0],
-        ]
-    )
+    """E^-1 with Theta_dot = E^-1 omega_world, ZYX Euler angles (singular at pitch = +-90 deg):
+    ``pinocchio.rpy.computeRpyJacobianInverse`` in the world frame."""
+    return pin.rpy.computeRpyJacobianInverse(np.array([roll, pitch, yaw], float), pin.WORLD)
