@@ -11,6 +11,7 @@ import pinocchio as pin
 import pytest
 
 from afmpc.cli import main
+from afmpc.contact import DT_MAX_S, DT_MIN_S
 from afmpc.dynamics import (
     NX,
     NX_AUG,
@@ -35,6 +36,7 @@ from afmpc.trajopt import (
 
 K = KNOTS_PER_STEP
 OPTIONS = TrajOptOptions()
+LIMITS = OPTIONS.limits
 
 
 def equal_gap_course(gap: float, n: int = 4) -> Terrain:
@@ -79,7 +81,7 @@ def test_casadi_fk_matches_pinocchio(robot):
         hips = robot.hip_positions(q_pin)
         J = robot.foot_jacobians(q_pin)
         for n in range(2):
-            p_sole, axis, p_hip, J_lin, J_ang = (
+            p_sole, axis, p_hip, J_lin, J_ang, _ = (
                 np.asarray(v) for v in fks[n](rpy, p_c, q[5 * n : 5 * n + 5])
             )
             cols = slice(6 + 5 * n, 11 + 5 * n)
@@ -102,7 +104,7 @@ def test_casadi_discrete_step_matches_numpy():
         A, B = discrete_step_matrices(x[2], x[P_C], p_feet, dt, params)
         x_aug = np.r_[x, params.gravity]
         expected = (A @ x_aug + B @ u)[:NX]
-        got = np.asarray(step(x, u, p_feet.ravel(), dt)).ravel()
+        got = np.asarray(step(x, u, p_feet.ravel(), dt, np.zeros(3))).ravel()
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     assert A.shape == (NX_AUG, NX_AUG)
 
@@ -148,8 +150,7 @@ def test_reintegrated_dynamics_reproduce_the_plan(plan):
 
 
 def test_dt_within_bounds_and_equal_within_a_step(plan):
-    o = OPTIONS
-    assert np.all(plan.dt >= o.dt_min_s - 1e-8) and np.all(plan.dt <= o.dt_max_s + 1e-8)
+    assert np.all(plan.dt >= DT_MIN_S - 1e-8) and np.all(plan.dt <= DT_MAX_S + 1e-8)
     per_step = plan.dt.reshape(plan.n_steps, K)
     np.testing.assert_array_equal(per_step, per_step[:, :1].repeat(K, axis=1))
     np.testing.assert_allclose(np.diff(plan.t), plan.dt, atol=1e-12)
@@ -167,13 +168,13 @@ def test_touchdowns_lie_on_their_stones(plan, course):
             assert stone.contains(p[0], p[1]), (j, i, p)
         if 0 < i < len(course.stones) - 1:
             # a stepping stone: the line foot's middle on its (nominal) centre, the sole on its top
-            mid = p[0] + 0.5 * (OPTIONS.toe_m - OPTIONS.heel_m)
+            mid = p[0] + 0.5 * (LIMITS.toe_m - LIMITS.heel_m)
             assert mid == pytest.approx(nominal.stones[i].x, abs=1e-9)
             assert p[2] == pytest.approx(nominal.stones[i].top, abs=1e-9)
         else:
             # a platform: the whole line foot on it
             stone = course.stones[i]
-            assert stone.x_min <= p[0] - OPTIONS.heel_m and p[0] + OPTIONS.toe_m <= stone.x_max
+            assert stone.x_min <= p[0] - LIMITS.heel_m and p[0] + LIMITS.toe_m <= stone.x_max
     # every stepping stone is stepped on, in order
     assert sorted(set(plan.step_stone) - {0, len(course.stones) - 1}) == list(
         range(1, len(course.stones) - 1)
@@ -210,7 +211,12 @@ def test_ik_of_plan_within_joint_limits(plan, robot):
 
 
 def test_torques_and_contact_forces_within_limits(plan, robot):
-    o = OPTIONS
+    """The limits written out (not through ``ContactLimits.rows``): friction, f_min <= F_z <= f_max,
+    the centre of pressure d = -M_y / F_z in 70 % of the foot on a platform and within 0.4 of the
+    nominal stone's half length about its centre on a stone, |M_z| <= mu * 0.06 F_z."""
+    lim = LIMITS
+    n_all = int(plan.step_stone.max()) + 1
+    on_stone_seen = on_platform_seen = False
     for k in range(plan.n_intervals):
         x = plan.x[k]
         q_pin = trunk_configuration(x, plan.q[k])
@@ -224,10 +230,19 @@ def test_torques_and_contact_forces_within_limits(plan, robot):
             assert np.all(np.abs(tau) <= robot.tau_max[5 * n : 5 * n + 5] + 1e-6)
             f, m = plan.u[k, force_index(n)], plan.u[k, moment_index(n)]
             tol = 1e-6
-            assert -tol <= f[2] <= o.fz_max_n + tol
-            assert abs(f[0]) <= o.mu * f[2] + tol and abs(f[1]) <= o.mu * f[2] + tol
-            assert -o.toe_m * f[2] - tol <= m[0] <= o.heel_m * f[2] + tol
-            assert abs(m[1]) <= o.mu * o.yaw_moment_arm_m * f[2] + tol
+            assert lim.f_min_n - tol <= f[2] <= lim.f_max_n + tol
+            assert abs(f[0]) <= lim.mu * f[2] + tol and abs(f[1]) <= lim.mu * f[2] + tol
+            if 0 < plan.step_stone[k // K] < n_all - 1:
+                centre = 0.5 * (lim.toe_m - lim.heel_m)  # the foot's middle on the stone's centre
+                half = lim.stone_cop_margin * 0.5 * OPTIONS.nominal_stone_size_x_m
+                d_min, d_max = centre - half, centre + half
+                on_stone_seen = True
+            else:
+                d_min, d_max = -lim.cop_margin * lim.heel_m, lim.cop_margin * lim.toe_m
+                on_platform_seen = True
+            assert -d_max * f[2] - tol <= m[0] <= -d_min * f[2] + tol
+            assert abs(m[1]) <= lim.mu * lim.yaw_moment_arm_m * f[2] + tol
+    assert on_stone_seen and on_platform_seen
     assert np.all(plan.contact.sum(axis=1) == 1)  # single support throughout
 
 
@@ -259,9 +274,9 @@ def test_solver_failure_is_a_solver_error():
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"mu": -0.1}, "mu"), ({"dt_max_s": 0.01}, "dt_max_s"), ({"goal_steps": 0}, "goal_steps"),
+    [({"limits": 0.5}, "limits"), ({"max_step_m": -0.1}, "max_step_m"), ({"goal_steps": 0}, "goal_steps"),
      ({"speed_mps": float("nan")}, "speed_mps"), ({"runup_steps": 1.5}, "runup_steps"),
-     ({"stone_foot_offset_m": 0.09}, "stone_foot_offset_m")],
+     ({"stone_foot_offset_m": 0.09}, "stone_foot_offset_m"), ({"gravity_moment": 1}, "gravity_moment")],
 )
 def test_bad_option_is_a_one_line_config_error(kwargs, field):
     with pytest.raises(ConfigError, match=f"^TrajOptOptions: '{field}' must be") as exc:

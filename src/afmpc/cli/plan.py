@@ -47,6 +47,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     # imported here so that 'afmpc --help' does not load CasADi
+    from afmpc.contact import ContactLimits
     from afmpc.plan import PlanFileError, plot_plan
     from afmpc.terrain import Terrain
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     terrain = Terrain.load(args.course)
     options = TrajOptOptions(
         speed_mps=args.speed,
-        mu=args.mu,
+        limits=ContactLimits(mu=args.mu),
         runup_steps=args.runup_steps,
         goal_steps=args.goal_steps,
         max_iter=args.max_iter,

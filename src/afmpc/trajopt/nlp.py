@@ -1,0 +1,417 @@
+"""The NLP of eq. 4-6 for one gait layout: decision variables, constraints, bounds, IPOPT.
+
+Multiple shooting with CasADi (SX, exact derivatives), solved by IPOPT + MUMPS. The constraints
+per knot (:func:`knot_function`) and per interval (:func:`interval_function`) are CasADi functions
+that tests evaluate on their own; :class:`TrajOptProblem` maps them over the horizon. Everything
+that depends on the course (start state, foothold bounds, platform heights) enters as variable
+bounds or parameters, so one built problem serves every course with the same layout.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from afmpc.contact import DT_MAX_S, DT_MIN_S, INF, KNOTS_PER_STEP, N_ROWS
+from afmpc.dynamics import NU, NX, OMEGA, P_C, THETA, V_C, SrbParams, force_index, moment_index
+from afmpc.errors import ConfigError, SolverError
+from afmpc.model import L_SELECT, LEGS, RobotModel
+from afmpc.plan import Plan, SolverReport
+from afmpc.terrain import Terrain
+from afmpc.trajopt.feasibility import check_feasibility
+from afmpc.trajopt.guess import initial_guess
+from afmpc.trajopt.options import GaitLayout, TrajOptOptions
+from afmpc.trajopt.plan_building import to_plan
+from afmpc.trajopt.symbolic import LegKinematics, contact_rows, discrete_step, rot_sx
+
+#: Rows of :func:`interval_function`'s constraint vector: the dynamics defect, the stance foot's
+#: contact rows (``ContactLimits.rows``) and its leg's joint torques.
+G_DYNAMICS = slice(0, NX)
+G_CONTACT = slice(NX, NX + N_ROWS)
+G_TORQUE = slice(NX + N_ROWS, NX + N_ROWS + 5)
+
+
+def knot_function(
+    legs: tuple[LegKinematics, LegKinematics], options: TrajOptOptions, mass_kg: float
+) -> ca.Function:
+    """Per knot (x, p_feet, q, y_ref, z_ref, v_ref) -> (kinematics residuals of eq. 6e (10), the
+    state's cost terms, both hips (6), the whole CoM's offset from p_c (3) [m])."""
+    o = options
+    x, pf, q = ca.SX.sym("x", NX), ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10)
+    y_ref, z_ref, v_ref = ca.SX.sym("y_ref"), ca.SX.sym("z_ref"), ca.SX.sym("v_ref")
+    g, hips = [], []
+    com_moment = ca.SX.zeros(3)
+    for n in range(2):
+        p_sole, axis, p_hip, _, _, leg_moment = legs[n].function(x[THETA], x[P_C], q[5 * n : 5 * n + 5])
+        # the joints put the sole at the foot position, the foot level and heading +x
+        g += [p_sole - pf[3 * n : 3 * n + 3], axis[1:3]]
+        hips.append(p_hip)
+        com_moment += leg_moment
+    v = x[V_C]
+    cost = (
+        o.w_speed * (v[0] - v_ref) ** 2
+        + o.w_attitude * ca.sumsqr(x[THETA])
+        + o.w_lateral_speed * v[1] ** 2
+        + o.w_vertical_speed * v[2] ** 2
+        + o.w_omega * ca.sumsqr(x[OMEGA])
+        + o.w_lateral_position * (x[P_C][1] - y_ref) ** 2
+        + o.w_height * (x[P_C][2] - z_ref) ** 2
+    )
+    return ca.Function(
+        "knot",
+        [x, pf, q, y_ref, z_ref, v_ref],
+        [ca.vertcat(*g), cost, ca.vertcat(*hips), com_moment / mass_kg],
+    )
+
+
+def interval_function(
+    leg: LegKinematics,
+    tau_max: np.ndarray,
+    params: SrbParams,
+    options: TrajOptOptions,
+    on_stone: bool = False,
+) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    """Per interval with stance foot ``leg.leg``: (x, x_next, p_feet, q, u, dt, com_offset) ->
+    (g, cost) and the bounds (lo, hi) of g: rows ``G_DYNAMICS`` the dynamics defect (12),
+    ``G_CONTACT`` ``options.limits.rows(cop)`` on the stance foot's [F, M_y, M_z] with
+    ``limits.bounds()``, ``G_TORQUE`` the stance leg's joint torques (eq. 6f) within ``tau_max`` (5,).
+
+    The centre-of-pressure range ``cop`` is ``limits.cop_interval()`` on a platform and
+    ``options.stone_cop()`` ``on_stone`` (the foot's middle on the nominal stone's centre), where
+    the moment cost is taken about the stone's centre. ``com_offset`` (3) enters the dynamics only
+    with ``options.gravity_moment``.
+    """
+    o, s, lim = options, leg.leg, options.limits
+    cop, d_ref = (o.stone_cop(), o.stone_offset_m) if on_stone else (lim.cop_interval(), 0.0)
+    x, x_next = ca.SX.sym("x", NX), ca.SX.sym("x_next", NX)
+    pf, q, u, dt = ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10), ca.SX.sym("u", NU), ca.SX.sym("dt")
+    r = ca.SX.sym("com_offset", 3)
+    f, m = u[force_index(s)], u[moment_index(s)]
+    _, _, _, J_lin, J_ang, _ = leg.function(x[THETA], x[P_C], q[5 * s : 5 * s + 5])
+    Lw = rot_sx(2, x[THETA][2]) @ ca.DM(L_SELECT)
+    tau = J_lin.T @ f + J_ang.T @ (Lw @ m)
+    com_offset = r if o.gravity_moment else None
+    g = ca.vertcat(
+        # eq. 1-3 discretized with this interval's dt (multiple-shooting defect)
+        x_next - discrete_step(x, u, pf, dt, params, com_offset),
+        contact_rows(lim, cop, ca.vertcat(f, m)),
+        tau,
+    )
+    row_lo, row_hi = lim.bounds()
+    # ContactLimits.bounds() says "no bound" with INF (finite, for the QP solvers): IPOPT gets inf
+    row_lo, row_hi = np.where(row_lo <= -INF, -np.inf, row_lo), np.where(row_hi >= INF, np.inf, row_hi)
+    lo = np.r_[np.zeros(NX), row_lo, -tau_max]
+    hi = np.r_[np.zeros(NX), row_hi, tau_max]
+    # M_y + d_ref F_z: the pitching moment about the point d_ref (the stone's centre on a stone)
+    cost = o.w_force * ca.sumsqr(f) + o.w_moment * ((m[0] + d_ref * f[2]) ** 2 + m[1] ** 2)
+    name = f"interval_{LEGS[s]}" + ("_stone" if on_stone else "")
+    fn = ca.Function(name, [x, x_next, pf, q, u, dt, r], [g, cost])
+    return fn, lo, hi
+
+
+@dataclass
+class _Index:
+    """Where each block of the decision vector w lives (all column-major CasADi reshapes)."""
+
+    n_knots: int
+    n_steps: int
+
+    def __post_init__(self) -> None:
+        n = self.n_knots
+        self.x = 0
+        self.p_foot = self.x + NX * n
+        self.q = self.p_foot + 6 * n
+        self.u = self.q + 10 * n
+        self.dt = self.u + NU * (n - 1)
+        self.size = self.dt + self.n_steps
+
+    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        n = self.n_knots
+        return {
+            "x": w[self.x : self.p_foot].reshape(n, NX),
+            "p_foot": w[self.p_foot : self.q].reshape(n, 2, 3),
+            "q": w[self.q : self.u].reshape(n, 10),
+            "u": w[self.u : self.dt].reshape(n - 1, NU),
+            "step_dt": w[self.dt : self.size].copy(),
+        }
+
+    def pack(self, x, p_foot, q, u, step_dt) -> np.ndarray:
+        return np.concatenate(
+            [np.ravel(x), np.ravel(p_foot), np.ravel(q), np.ravel(u), np.ravel(step_dt)]
+        )
+
+
+class TrajOptProblem:
+    """The NLP for one gait layout and one set of options, built once, solved for many courses.
+
+    Build with ``TrajOptProblem(layout, options, model)``, then :meth:`solve` a course. Course data
+    (start state, foothold bounds, platform heights) only sets variable bounds and the initial guess.
+    ``model`` None: a new :class:`RobotModel` (share one through :class:`afmpc.trajopt.ProblemCache`).
+    """
+
+    def __init__(
+        self,
+        layout: GaitLayout,
+        options: TrajOptOptions | None = None,
+        model: RobotModel | None = None,
+        params: SrbParams | None = None,
+    ) -> None:
+        t0 = time.perf_counter()
+        self.layout = layout
+        self.options = options if options is not None else TrajOptOptions()
+        self.model = model if model is not None else RobotModel()
+        self.params = params if params is not None else SrbParams(mass_kg=self.model.mass_kg)
+        self.legs = (LegKinematics(self.model, 0), LegKinematics(self.model, 1))
+        self.n_steps = layout.n_steps
+        self.n_knots = layout.n_intervals + 1
+        self.index = _Index(self.n_knots, self.n_steps)
+        q_pin = self.model.standing_configuration()
+        #: Nominal standing foot positions relative to the trunk CoM (2, 3).
+        self.foot_offset = self.model.foot_positions(q_pin)
+        self._build()
+        self.build_time_s = time.perf_counter() - t0
+
+    def interval_function(self, s: int, on_stone: bool = False) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+        """:func:`interval_function` for stance foot ``s`` with this problem's model and options."""
+        tau_max = self.model.tau_max[5 * s : 5 * s + 5]
+        return interval_function(self.legs[s], tau_max, self.params, self.options, on_stone)
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        o, lay = self.options, self.layout
+        N, S, K = lay.n_intervals, self.n_steps, KNOTS_PER_STEP
+        idx = self.index
+        # One SX graph (the mapped per-knot functions are inlined): IPOPT then evaluates plain SX
+        # derivatives. Measured on 4 stones: SX builds in 1.1 s and solves in 0.25 s; an MX graph of
+        # the same mapped functions builds in 0.24 s but solves in 0.94 s (MX Hessian evaluation),
+        # and the build is paid once per gait layout (see ``ProblemCache``).
+        w = ca.SX.sym("w", idx.size)
+        X = ca.reshape(w[idx.x : idx.p_foot], NX, N + 1)
+        PF = ca.reshape(w[idx.p_foot : idx.q], 6, N + 1)
+        Q = ca.reshape(w[idx.q : idx.u], 10, N + 1)
+        U = ca.reshape(w[idx.u : idx.dt], NU, N)
+        DT = w[idx.dt : idx.size]
+        # parameters: the course's lateral line (the start platform's centre) and, per knot, the
+        # nominal CoM height over the stance foot's surface (see ``references``)
+        ref = ca.SX.sym("ref", 1 + 2 * (N + 1))
+
+        g: list = []
+        lbg: list[np.ndarray] = []
+        ubg: list[np.ndarray] = []
+
+        def add(expr, lo, hi) -> None:
+            g.append(expr)
+            m = expr.shape[0]
+            lbg.append(np.broadcast_to(np.asarray(lo, float), (m,)).copy())
+            ubg.append(np.broadcast_to(np.asarray(hi, float), (m,)).copy())
+
+        knot = knot_function(self.legs, o, self.params.mass_kg).map(N + 1)
+        g_knot, c_knot, hips, com_offset = knot(
+            X, PF, Q, ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T
+        )
+        add(ca.vec(g_knot), 0.0, 0.0)
+        cost = ca.sum2(c_knot)
+
+        dt_k = ca.vertcat(*[DT[k // K] for k in range(N)]).T  # (1, N): the step's dt per interval
+        for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
+            cols = [
+                k for k in range(N)
+                if lay.stance_leg(k // K) == s and (lay.foothold_kind(k // K) == "stone") == on_stone
+            ]
+            if not cols:
+                continue
+            fn, lo, hi = self.interval_function(s, on_stone)
+            cols1 = [k + 1 for k in cols]
+            g_int, c_int = fn.map(len(cols))(
+                X[:, cols], X[:, cols1], PF[:, cols], Q[:, cols], U[:, cols], dt_k[:, cols],
+                com_offset[:, cols],
+            )
+            add(ca.vec(g_int), np.tile(lo, len(cols)), np.tile(hi, len(cols)))
+            cost += ca.sum2(c_int)
+
+        for l in range(S):
+            s = lay.stance_leg(l)
+            sw = 1 - s
+            if l > 0:
+                cost += o.w_period_change * (DT[l] - DT[l - 1]) ** 2
+            # the stance foot stays put
+            ks = range(K * l + 1, K * l + K + 1)
+            add(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, K * l], 1, K)),
+                0.0, 0.0)
+            # the swing foot follows a fixed-shape arc from lift-off (knot Kl) to touchdown
+            p_lo = PF[3 * sw : 3 * sw + 3, K * l]
+            p_td = PF[3 * sw : 3 * sw + 3, K * (l + 1)]
+            for j in range(1, K):
+                r = j / K
+                lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
+                add(PF[3 * sw : 3 * sw + 3, K * l + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
+
+        # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l), on the platforms too,
+        # where along x it holds within a band. With the platform footholds left free the optimum
+        # walked the run-up with crossed feet on the centre line and put each foot under the body,
+        # so that it lifted off 0.3 m behind the hip with the knee straight, where the swing leg
+        # cannot follow; held exactly along x, the run-up's speed jumped between two knots.
+        for l in range(1, S + 1):
+            k = K * l
+            n = lay.stance_leg(l)
+            t_stance = K * DT[min(l, S - 1)]
+            p_hip = hips[3 * n : 3 * n + 2, k]
+            v = X[9:11, k]
+            residual = PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v
+            if lay.foothold_kind(l) == "stone":
+                add(residual, 0.0, 0.0)
+            else:  # a platform: sideways exact, along x within a band (the run-up accelerates)
+                tol = o.platform_policy_tolerance_m
+                add(residual, [-tol, 0.0], [tol, 0.0])
+
+        self._g_lb = np.concatenate(lbg)
+        self._g_ub = np.concatenate(ubg)
+        nlp = {"x": w, "p": ref, "f": cost, "g": ca.vertcat(*g)}
+        ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "linear_solver": "mumps",
+            "tol": o.ipopt_tol,
+            "constr_viol_tol": o.constr_viol_tol,
+            "max_iter": o.max_iter,
+            "max_wall_time": o.max_wall_time_s,
+            "mu_strategy": "adaptive",
+        }
+        self.solver = ca.nlpsol("trajopt", "ipopt", nlp, {"ipopt": ipopt, "print_time": False})
+        self.n_constraints = int(self._g_lb.size)
+
+    # ------------------------------------------------------------------ course-dependent data
+    def foothold_bounds(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (S + 1, 2, 3) of the footholds P_0..P_S [m]: per foothold, the stance foot's box."""
+        o, lay = self.options, self.layout
+        toe, heel = o.limits.toe_m, o.limits.heel_m
+        S = self.n_steps
+        lo = np.zeros((S + 1, 3))
+        hi = np.zeros((S + 1, 3))
+        n_all = len(terrain.stones)
+        for j in range(S + 1):
+            stone = terrain.stones[lay.foothold_stone(j, n_all)]
+            kind = lay.foothold_kind(j)
+            if kind == "stone":
+                # The line foot reaches 0.08 m ahead of foot_center and 0.04 m behind: centring the
+                # foot's middle, not its ankle, on the stone keeps the toe off the next stone.
+                lo[j, 0] = hi[j, 0] = stone.x - o.stone_offset_m
+            else:
+                lo[j, 0] = stone.x_min + heel + o.foot_margin_m
+                hi[j, 0] = stone.x_max - toe - o.foot_margin_m
+            half_y = 0.5 * stone.size_y - o.foot_margin_m
+            lo[j, 1], hi[j, 1] = stone.y - half_y, stone.y + half_y
+            lo[j, 2] = hi[j, 2] = stone.top
+        lo[0, 0] = hi[0, 0] = terrain.start_foot_x  # the initial stance is given
+        return lo, hi
+
+    def references(self, terrain: Terrain) -> np.ndarray:
+        """Cost parameters: [y_ref, z_ref (N+1), v_ref (N+1)]: the course's lateral line, the nominal
+        CoM height above the surface of each knot's stance foothold, and the ramped speed."""
+        lay, K = self.layout, KNOTS_PER_STEP
+        h = -self.foot_offset[:, 2].mean()
+        n_all = len(terrain.stones)
+        z = [terrain.stones[lay.foothold_stone(k // K, n_all)].top + h for k in range(lay.n_intervals + 1)]
+        ramp_knots = max(K * self.options.speed_ramp_steps, 1)
+        v = self.options.speed_mps * np.minimum(np.arange(lay.n_intervals + 1) / ramp_knots, 1.0)
+        return np.concatenate([[terrain.start.y], z, v])
+
+    def initial_state(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
+        """Standing at rest: x0 (12,) and the two feet (2, 3) at ``terrain.start_foot_x``."""
+        feet = self.foot_offset.copy()
+        feet[:, 0] = terrain.start_foot_x
+        feet[:, 2] = terrain.start.top
+        x0 = np.zeros(NX)
+        x0[P_C] = [
+            terrain.start_foot_x - self.foot_offset[:, 0].mean(),
+            -self.foot_offset[:, 1].mean(),
+            terrain.start.top - self.foot_offset[:, 2].mean(),
+        ]
+        return x0, feet
+
+    def bounds(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds (lbx, ubx) for a (nominal) course. The stance foot's input is bounded by
+        the contact rows of :func:`interval_function`; the swing foot's is held at zero here."""
+        o, lay, idx = self.options, self.layout, self.index
+        N, S, K = lay.n_intervals, self.n_steps, KNOTS_PER_STEP
+        inf = np.inf
+        x_lo = np.full((N + 1, NX), -inf)
+        x_hi = np.full((N + 1, NX), inf)
+        x_lo[:, THETA], x_hi[:, THETA] = -o.max_angle_rad, o.max_angle_rad
+        x0, feet0 = self.initial_state(terrain)
+        x_lo[0], x_hi[0] = x0, x0
+        # end condition: at the commanded speed, level and not turning, no vertical speed
+        x_lo[N, V_C][[0, 2]] = x_hi[N, V_C][[0, 2]] = [o.speed_mps, 0.0]
+        x_lo[N, THETA], x_hi[N, THETA] = 0.0, 0.0
+        x_lo[N, OMEGA], x_hi[N, OMEGA] = 0.0, 0.0
+
+        pf_lo = np.full((N + 1, 2, 3), -inf)
+        pf_hi = np.full((N + 1, 2, 3), inf)
+        P_lo, P_hi = self.foothold_bounds(terrain)
+        pf_lo[0], pf_hi[0] = feet0, feet0
+        for l in range(1, S + 1):
+            n = lay.stance_leg(l)
+            pf_lo[K * l, n], pf_hi[K * l, n] = P_lo[l], P_hi[l]
+
+        q_lo = np.tile(self.model.q_min + o.joint_margin_rad, (N + 1, 1))
+        q_hi = np.tile(self.model.q_max - o.joint_margin_rad, (N + 1, 1))
+
+        u_lo = np.zeros((N, NU))
+        u_hi = np.zeros((N, NU))
+        for l in range(S):
+            s = lay.stance_leg(l)
+            rows = slice(K * l, K * l + K)
+            for cols in (force_index(s), moment_index(s)):
+                u_lo[rows, cols], u_hi[rows, cols] = -inf, inf
+        dt_lo = np.full(S, DT_MIN_S)
+        dt_hi = np.full(S, DT_MAX_S)
+        lbx = idx.pack(x_lo, pf_lo, q_lo, u_lo, dt_lo)
+        ubx = idx.pack(x_hi, pf_hi, q_hi, u_hi, dt_hi)
+        return lbx, ubx
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, terrain: Terrain, course: Terrain | None = None) -> Plan:
+        """Solve for a nominal map ``terrain``; ``course`` (default: ``terrain``) is stored in the
+        plan as the terrain file's contents. Raises :class:`SolverError` if IPOPT fails."""
+        check_feasibility(terrain, self.options, self.layout)
+        size = self.options.nominal_stone_size_x_m
+        for i, stone in enumerate(terrain.stepping_stones, start=1):
+            if abs(stone.size_x - size) > 1e-9:  # the stones' CoP rows were built for that size
+                raise ConfigError(
+                    f"stone {i}: {stone.size_x:.3f} m long on the planner's map, the problem was "
+                    f"built for nominal stones of {size:.3f} m (nominal_stone_size_x_m)"
+                )
+        lbx, ubx = self.bounds(terrain)
+        w0 = np.clip(initial_guess(self, terrain), lbx, ubx)
+        t0 = time.perf_counter()
+        sol = self.solver(
+            x0=w0, p=self.references(terrain), lbx=lbx, ubx=ubx, lbg=self._g_lb, ubg=self._g_ub
+        )
+        solve_time = time.perf_counter() - t0
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        gval = np.asarray(sol["g"]).ravel()
+        viol = max(
+            float(np.max(np.maximum(self._g_lb - gval, gval - self._g_ub), initial=0.0)),
+            float(np.max(np.maximum(lbx - w, w - ubx), initial=0.0)),
+        )
+        report = SolverReport(
+            solver="ipopt",
+            status=str(stats.get("return_status", "unknown")),
+            success=bool(stats.get("success", False)),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=solve_time,
+            build_time_s=self.build_time_s,
+            max_violation=viol,
+            cost=float(sol["f"]),
+        )
+        if not report.success:
+            raise SolverError(
+                "ipopt",
+                report.status,
+                f"{report.iterations} iterations, worst constraint violation {viol:.2e}",
+            )
+        return to_plan(self, w, course if course is not None else terrain, report)

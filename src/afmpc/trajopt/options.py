@@ -1,0 +1,241 @@
+"""The trajectory optimization's parameters and the gait layout they fix with a course."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from afmpc.contact import KNOTS_PER_STEP, ContactLimits
+from afmpc.errors import ConfigError
+from afmpc.terrain import NOMINAL_SIZE_X_M, Terrain
+
+
+@dataclass(frozen=True)
+class TrajOptOptions:
+    """Parameters of the trajectory optimization (SI units; defaults reproduce the paper's setup).
+
+    Contact model: ``limits``, the same :class:`afmpc.contact.ContactLimits` the MPC and the WBC
+    take (friction pyramid, f_min_n <= F_z <= f_max_n, the line foot's centre-of-pressure and
+    yaw-moment rows); the planner imposes its :meth:`~afmpc.contact.ContactLimits.rows` and
+    :meth:`~afmpc.contact.ContactLimits.bounds` on every stance interval. On a platform the centre of
+    pressure stays within :meth:`~afmpc.contact.ContactLimits.cop_interval`; on a stepping stone
+    within :meth:`~afmpc.contact.ContactLimits.stone_cop_interval` of the nominal stone (size
+    ``nominal_stone_size_x_m``), and the moment cost is taken about the stone's centre. With the whole
+    foot allowed and |M|^2 penalized about foot_center, the optimum put the centre of pressure at
+    foot_center, 1.5 cm from the stone's rear edge and outside the tracker's range on every stone: the
+    MPC sat on that bound and the robot fell behind the plan (8 courses: speed down to 0.3 m/s by the
+    4th stone). Knots per step and the dt bounds (eq. 6h) are :data:`afmpc.contact.KNOTS_PER_STEP`,
+    :data:`~afmpc.contact.DT_MIN_S` and :data:`~afmpc.contact.DT_MAX_S`, as the gait's.
+
+    Cost (eq. 5 plus regularizers), summed over the knots (not weighted by dt, as eq. 5):
+    ``w_speed`` (pdot_x - speed)^2 [(m/s)^-2] is the paper's alpha; ``w_force`` |F|^2 [N^-2] and
+    ``w_moment`` |M|^2 [(N m)^-2] of the stance foot are its beta. The regularizers, each measured
+    necessary on the default courses:
+
+    * ``w_omega`` |omega|^2: the model assumes small roll and pitch; it also damps the yaw wobble
+      that forward forces at the laterally offset feet excite (the line foot's M_z is small).
+    * ``w_lateral_speed`` pdot_y^2, ``w_vertical_speed`` pdot_z^2: no sway or bobbing beyond what
+      balance needs (a line foot takes no roll moment, so the CoM must sway: they stay small).
+    * ``w_lateral_position`` (p_y - y_ref)^2: without it the first step from rest shifts the whole
+      gait about 8 cm sideways.
+    * ``w_height`` (p_z - z_ref)^2, z_ref the nominal CoM height above the stance foot's surface:
+      without it the CoM crouched 9 cm during the run-up and rose 5 cm at the end.
+    * ``w_attitude`` |Theta|^2 and a speed reference that ramps up over ``speed_ramp_steps``: with a
+      constant reference the optimum leaps from standstill to full speed in half a second, pitching
+      and yawing the body by 0.3 rad (the bound), which the robot cannot follow.
+    * ``w_period_change`` (dt_l - dt_{l-1})^2 per step: eq. 6g fixes about the sum of consecutive
+      periods (the step between two stones is ~ pdot_x (T_{l-1} + T_l) / 2), leaving an alternating
+      short/long mode nearly free; without it the optimum alternated 0.10 s and 0.25 s steps.
+
+    Initial condition: standing at rest (zero velocities, level) with both feet at
+    ``terrain.start_foot_x`` (nominal lateral stance) and the CoM at the nominal standing height and
+    offset above them. End condition, at the final touchdown on the goal platform: pdot_x = speed,
+    pdot_z = 0, level (roll = pitch = yaw = 0) and omega = 0; pdot_y and the height stay free (a
+    walking CoM sways laterally at every touchdown).
+    """
+
+    speed_mps: float = 1.5
+    """Commanded forward speed pdot_x^ref."""
+    limits: ContactLimits = field(default_factory=ContactLimits)
+    """Contact limits of a stance foot, shared with the MPC and the WBC."""
+    nominal_stone_size_x_m: float = NOMINAL_SIZE_X_M
+    """Length of a stepping stone on the nominal map the planner sees (``Terrain.nominal``) [m]."""
+    stone_foot_offset_m: float | None = None
+    """A stepping stone's centre is this far ahead of the foot_center placed on it [m]; None: half
+    the difference of toe and heel, the line foot's middle on the stone centre (0.02 m). Measured
+    on 100 courses (seeds 2000-2099, earlier controller): 0.02 m 92 successes, 0.01 m 92, 0 m 89
+    and 0.05 m/s faster (the ankle over the stone, the toe nearer the next one)."""
+    gravity_moment: bool = False
+    """Add gravity's moment about p_c from the whole CoM's offset (the legs' weight, computed from
+    each knot's q and held over the interval), as the MPC does (:func:`afmpc.dynamics.gravity_moment`)."""
+    runup_steps: int | None = None
+    """Touchdowns on the start platform before the first stone; None: ``ceil(D / runup_step_m) - 1``
+    (at least ``min_runup_steps``), D = distance from the start feet to the first stone centre."""
+    runup_step_m: float = 0.25
+    """Mean run-up step length the automatic run-up count assumes."""
+    min_runup_steps: int = 2
+    """Fewest run-up touchdowns of the automatic count."""
+    goal_steps: int = 4
+    """Touchdowns on the goal platform; the plan ends at the last one."""
+    platform_policy_tolerance_m: float = 0.05
+    """On a platform, eq. 6g holds sideways and within this band along x."""
+    swing_height_m: float = 0.10
+    """Apex of the swing foot's path above the straight line from lift-off to touchdown."""
+    foot_margin_m: float = 0.01
+    """A platform foothold keeps the whole line foot this far inside the platform edges; every
+    foothold keeps this lateral margin to the stone's side edges."""
+    joint_margin_rad: float = 1e-3
+    """The plan keeps q this far inside q_min/q_max, so IPOPT's bound relaxation (1e-8) never puts
+    a joint a hair outside its range for the controllers' IK checks."""
+    max_angle_rad: float = 0.3
+    """Bound on |roll|, |pitch|, |yaw| (the model's small-angle assumption)."""
+    speed_tolerance: float = 0.25
+    """Feasibility check: step lengths within speed (1 -+ tol) * 5 dt bounds are considered coverable."""
+    max_step_m: float = 0.5
+    """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
+    max_step_height_m: float = 0.10
+    """Feasibility check: largest height change between consecutive footholds."""
+    w_speed: float = 1.0
+    w_force: float = 1e-5
+    w_moment: float = 1e-3
+    w_omega: float = 1e-2
+    w_lateral_speed: float = 1e-1
+    w_vertical_speed: float = 1e-1
+    w_lateral_position: float = 1.0
+    w_height: float = 10.0
+    w_period_change: float = 1e3
+    w_attitude: float = 20.0
+    speed_ramp_steps: int = 4
+    """Steps over which the speed reference of the cost ramps from 0 to ``speed_mps`` (by knot)."""
+    ipopt_tol: float = 1e-6
+    """IPOPT's ``tol`` (scaled NLP error)."""
+    constr_viol_tol: float = 1e-6
+    """IPOPT's ``constr_viol_tol`` (absolute constraint violation) [m, rad, m/s ...]."""
+    max_iter: int = 500
+    """IPOPT iteration limit."""
+    max_wall_time_s: float = 120.0
+    """IPOPT wall-clock limit."""
+    first_stance_leg: int = 0
+    """Stance foot of the first step: 0 = left (the right foot steps first), 1 = right."""
+
+    @property
+    def stone_offset_m(self) -> float:
+        """Where a stepping stone's centre is relative to the foot_center on it, along x [m]."""
+        if self.stone_foot_offset_m is None:
+            return self.limits.foot.middle_m
+        return self.stone_foot_offset_m
+
+    def stone_cop(self) -> tuple[float, float]:
+        """Centre-of-pressure range (d_min, d_max) along a foot on a nominal stepping stone, about
+        the foot centre [m]: the stone's centre is ``stone_offset_m`` ahead of it."""
+        return self.limits.stone_cop_interval(self.stone_offset_m, self.nominal_stone_size_x_m, 0.0)
+
+    def __post_init__(self) -> None:
+        def bad(name: str, rule: str) -> ConfigError:
+            return ConfigError(f"TrajOptOptions: '{name}' must be {rule} (got {getattr(self, name)})")
+
+        if not isinstance(self.limits, ContactLimits):
+            raise bad("limits", "a ContactLimits")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) != (f.name == "gravity_moment"):
+                raise bad(f.name, "a bool" if f.name == "gravity_moment" else "a number")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise bad(f.name, "finite")
+        positive = (
+            "speed_mps", "nominal_stone_size_x_m", "runup_step_m", "max_angle_rad", "max_step_m",
+            "ipopt_tol", "constr_viol_tol", "max_wall_time_s",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0.0:
+                raise bad(name, "> 0")
+        nonneg = (
+            "joint_margin_rad", "swing_height_m", "foot_margin_m", "speed_tolerance",
+            "max_step_height_m", "platform_policy_tolerance_m",
+            "w_speed", "w_force", "w_moment", "w_omega", "w_lateral_speed",
+            "w_vertical_speed", "w_lateral_position", "w_height",
+            "w_period_change", "w_attitude",
+        )
+        for name in nonneg:
+            if not getattr(self, name) >= 0.0:
+                raise bad(name, ">= 0")
+        toe, heel = self.limits.toe_m, self.limits.heel_m
+        if self.stone_foot_offset_m is not None and not -heel < self.stone_foot_offset_m < toe:
+            raise bad("stone_foot_offset_m", f"inside the foot, in (-{heel}, {toe})")
+        if self.speed_mps > 3.0:
+            raise bad("speed_mps", "<= 3.0 (beyond the model's reach)")
+        if self.max_angle_rad > 1.0:
+            raise bad("max_angle_rad", "<= 1.0 (the model assumes small angles)")
+        if self.speed_tolerance >= 1.0:
+            raise bad("speed_tolerance", "< 1")
+        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter", "speed_ramp_steps"):
+            value = getattr(self, name)
+            if value is None and name == "runup_steps":
+                continue
+            if not isinstance(value, int):
+                raise bad(name, "an integer")
+        if self.runup_steps is not None and self.runup_steps < 1:
+            raise bad("runup_steps", ">= 1 or None")
+        if self.min_runup_steps < 1:
+            raise bad("min_runup_steps", ">= 1")
+        if self.goal_steps < 1:
+            raise bad("goal_steps", ">= 1")
+        if self.max_iter < 1:
+            raise bad("max_iter", ">= 1")
+        if self.first_stance_leg not in (0, 1):
+            raise bad("first_stance_leg", "0 or 1")
+
+
+@dataclass(frozen=True)
+class GaitLayout:
+    """How many steps land where; with the options it fixes the NLP's structure.
+
+    Footholds P_0..P_S (P_l is the stance of step l, P_S the final touchdown): P_0 is the initial
+    stance on the start platform, P_1..P_R are the run-up touchdowns, then one per stepping stone,
+    then ``n_goal`` on the goal platform.
+    """
+
+    n_runup: int
+    n_stones: int
+    n_goal: int
+    first_stance_leg: int = 0
+
+    @property
+    def n_steps(self) -> int:
+        return self.n_runup + self.n_stones + self.n_goal
+
+    @property
+    def n_intervals(self) -> int:
+        return KNOTS_PER_STEP * self.n_steps
+
+    def stance_leg(self, step: int) -> int:
+        return (self.first_stance_leg + step) % 2
+
+    def foothold_kind(self, j: int) -> str:
+        """'start', 'stone' or 'goal' for foothold P_j, j = 0..S."""
+        if j <= self.n_runup:
+            return "start"
+        if j <= self.n_runup + self.n_stones:
+            return "stone"
+        return "goal"
+
+    def foothold_stone(self, j: int, n_terrain_stones: int) -> int:
+        """Index into ``Terrain.stones`` of the stone under foothold P_j."""
+        kind = self.foothold_kind(j)
+        if kind == "start":
+            return 0
+        if kind == "stone":
+            return j - self.n_runup
+        return n_terrain_stones - 1
+
+
+def gait_layout(terrain: Terrain, options: TrajOptOptions) -> GaitLayout:
+    """Number of run-up and goal steps for a course (see ``TrajOptOptions.runup_steps``)."""
+    stones = terrain.stepping_stones
+    if options.runup_steps is not None:
+        n_runup = options.runup_steps
+    else:
+        first_x = stones[0].x if stones else terrain.goal.x_min + options.limits.heel_m
+        distance = first_x - terrain.start_foot_x
+        n_runup = max(options.min_runup_steps, math.ceil(distance / options.runup_step_m) - 1)
+    return GaitLayout(n_runup, len(stones), options.goal_steps, options.first_stance_leg)

@@ -1,0 +1,40 @@
+"""The planner's entry point: a course in, a :class:`afmpc.plan.Plan` out."""
+
+from __future__ import annotations
+
+from afmpc.plan import Plan
+from afmpc.terrain import Terrain
+from afmpc.trajopt.cache import DEFAULT_CACHE, ProblemCache
+from afmpc.trajopt.feasibility import check_feasibility
+from afmpc.trajopt.nlp import TrajOptProblem
+from afmpc.trajopt.options import GaitLayout, TrajOptOptions, gait_layout
+
+
+def build_problem(
+    layout: GaitLayout, options: TrajOptOptions, cache: ProblemCache | None = None
+) -> TrajOptProblem:
+    """The NLP for a layout from ``cache`` (default: the shared one), built on first use."""
+    return (cache if cache is not None else DEFAULT_CACHE).problem(layout, options)
+
+
+def plan_trajectory(
+    terrain: Terrain, options: TrajOptOptions | None = None, cache: ProblemCache | None = None
+) -> Plan:
+    """Plan a course: its nominal map, the feasibility check, the (cached) NLP, IPOPT.
+
+    Args:
+        terrain: the course as loaded from its file (perturbed stones); the planner only sees
+            ``terrain.nominal(options.nominal_stone_size_x_m)``, and the plan stores ``terrain``.
+        options: the optimization's parameters (None: the defaults).
+        cache: where built NLPs are kept (None: the shared :data:`DEFAULT_CACHE`).
+
+    Raises:
+        InfeasiblePlanError: a gap no period in the dt bounds covers (names the stone).
+        SolverError: IPOPT did not converge (its status).
+    """
+    options = options if options is not None else TrajOptOptions()
+    nominal = terrain.nominal(options.nominal_stone_size_x_m)
+    layout = gait_layout(nominal, options)
+    check_feasibility(nominal, options, layout)
+    problem = build_problem(layout, options, cache)
+    return problem.solve(nominal, course=terrain)
