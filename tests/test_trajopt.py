@@ -139,6 +139,8 @@ def test_plan_converged_and_starts_standing(plan, course, robot):
 
 
 def test_reintegrated_dynamics_reproduce_the_plan(plan):
+    """The numpy twin of the planner's discretization (same frozen yaw and lever arms) reproduces
+    the knots; the continuous model is checked in ``test_trajopt_continuous.py``."""
     params = SrbParams(mass_kg=plan.mass_kg, inertia_body=plan.inertia, gravity=plan.gravity)
     worst = 0.0
     for k in range(plan.n_intervals):
