@@ -95,6 +95,18 @@ def test_interpolate_is_linear_between_knots(plan):
     np.testing.assert_array_equal(c, plan.contact[-1])
 
 
+def test_interpolation_is_the_hand_blend_at_random_times(plan):
+    """scipy's degree-1 spline equals locating the interval and blending its two knots."""
+    rng = np.random.default_rng(5)
+    for t in rng.uniform(-0.1, plan.duration + 0.1, 50):
+        k = int(np.clip(np.searchsorted(plan.t, t, side="right") - 1, 0, plan.n_intervals - 1))
+        s = float(np.clip((t - plan.t[k]) / plan.dt[k], 0.0, 1.0))
+        x, p, c = plan.interpolate(t)
+        np.testing.assert_allclose(x, (1 - s) * plan.x[k] + s * plan.x[k + 1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(p, (1 - s) * plan.p_foot[k] + s * plan.p_foot[k + 1], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(c, plan.contact[k + 1] if s >= 1.0 else plan.contact[k])
+
+
 def test_resample_1khz_matches_interpolate(plan):
     traj = plan.resample(1000)
     assert traj.t.size == int(np.floor(plan.duration * 1000 + 1e-9)) + 1
