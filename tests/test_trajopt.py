@@ -6,6 +6,7 @@ discretization of ``afmpc.dynamics``, ``RobotModel.leg_ik`` and Pinocchio's Jaco
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -19,6 +20,7 @@ from afmpc.dynamics import (
     THETA,
     V_C,
     SrbParams,
+    discrete_horizon_matrices,
     discrete_step_matrices,
     foot_input_index,
     force_index,
@@ -106,7 +108,27 @@ def test_casadi_discrete_step_matches_numpy():
         expected = (A @ x_aug + B @ u)[:NX]
         got = np.asarray(step(x, u, p_feet.ravel(), dt, np.zeros(3))).ravel()
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+        # with gravity's moment about p_c from an offset CoM, as the MPC's horizon matrices
+        r = rng.normal(scale=0.05, size=3)
+        A, B = (m[0] for m in discrete_horizon_matrices(
+            x[2:3], x[P_C][None], p_feet[None], np.array([dt]), params, com_offset=r
+        ))
+        expected = (A @ x_aug + B @ u)[:NX]
+        got = np.asarray(step(x, u, p_feet.ravel(), dt, r)).ravel()
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     assert A.shape == (NX_AUG, NX_AUG)
+
+
+def test_casadi_com_offset_matches_pinocchio(robot):
+    """The knots' CoM offset (the gravity-moment term's lever): Pinocchio's whole-body CoM - p_c."""
+    rng = np.random.default_rng(2)
+    fks = [LegKinematics(robot, n).function for n in range(2)]
+    for _ in range(10):
+        rpy, p_c = rng.uniform(-0.3, 0.3, 3), rng.normal(size=3)
+        q = rng.uniform(robot.q_min, robot.q_max)
+        com = robot.com_position(trunk_configuration(np.r_[rpy, p_c, np.zeros(6)], q))
+        moment = sum(np.asarray(fks[n](rpy, p_c, q[5 * n : 5 * n + 5])[5]).ravel() for n in range(2))
+        np.testing.assert_allclose(moment / robot.mass_kg, com - p_c, rtol=0, atol=1e-12)
 
 
 # ------------------------------------------------------------------ the optimum
@@ -321,3 +343,17 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
         main(["plan", str(far), "--speed", "-1"])
     assert exc.value.code == 2
     assert "--speed must be in" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("gravity_moment", [False, True])
+def test_gravity_moment_option_reaches_the_dynamics(robot, gravity_moment):
+    """With ``gravity_moment`` the defect depends on the knot's CoM offset, without it not at all."""
+    from afmpc.trajopt import interval_function
+    from afmpc.trajopt.nlp import G_DYNAMICS
+
+    options = TrajOptOptions(gravity_moment=gravity_moment)
+    fn, _, _ = interval_function(
+        LegKinematics(robot, 0), robot.tau_max[:5], SrbParams(mass_kg=robot.mass_kg), options
+    )
+    syms = fn.sx_in()
+    assert ca.depends_on(fn(*syms)[0][G_DYNAMICS], syms[6]) is gravity_moment

@@ -67,7 +67,11 @@ class TrajOptOptions:
     and 0.05 m/s faster (the ankle over the stone, the toe nearer the next one)."""
     gravity_moment: bool = False
     """Add gravity's moment about p_c from the whole CoM's offset (the legs' weight, computed from
-    each knot's q and held over the interval), as the MPC does (:func:`afmpc.dynamics.gravity_moment`)."""
+    each knot's q and held over the interval), as the MPC does (:func:`afmpc.dynamics.gravity_moment`).
+    Off by default: measured on seeds 2000-2019 (``afmpc compare --modes optimized``) it gave 19/20
+    successes as without it (another course failed: 2001 instead of 2003), while the dynamics then
+    depend on q and the NLP took 1.8x as long to build and 1.2x to solve (seed 2001, 5 stones,
+    both in one process); the MPC corrects for the legs' weight online either way."""
     runup_steps: int | None = None
     """Touchdowns on the start platform before the first stone; None: ``ceil(D / runup_step_m) - 1``
     (at least ``min_runup_steps``), D = distance from the start feet to the first stone centre."""
