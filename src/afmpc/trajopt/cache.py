@@ -1,4 +1,11 @@
-"""Built NLPs kept for reuse: building one takes seconds, solving it a fraction of that."""
+"""Built NLPs kept for reuse: building one takes seconds, solving it a fraction of that.
+
+The cache lives in memory. Kept on disk it would not make a cold ``afmpc plan`` faster, measured
+on a 5-stone layout (machine under load): ``casadi.nlpsol`` takes 9.0 of the 9.5 s build
+(the SX Jacobian and Lagrangian Hessian); the built solver serialises to 121 MB, which
+``casadi.Function.load`` reads back in 7.9 s; generated C code is 40 MB (20 s to write) and
+``gcc -O1`` had not compiled it after 10 minutes.
+"""
 
 from __future__ import annotations
 
