@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from afmpc import sweep
+from afmpc import engines, sweep
 from afmpc.cli import main
 from afmpc.errors import ConfigError
 from afmpc.sweep import CourseTask, Landing
@@ -187,7 +187,7 @@ def test_sweep_keeps_each_course_and_resumes(tmp_path, monkeypatch) -> None:
     assert again[:2] == records and again[2]["mode"] == "manual"
     assert len(lines(results)) == 4 and json.loads(lines(results)[-1])["key"] == new.key
 
-    monkeypatch.setattr(sweep, "ProcessPoolExecutor", _NoPool)
+    monkeypatch.setattr(engines, "ProcessPoolExecutor", _NoPool)
     before = results.read_text(encoding="utf-8")
     assert sweep.run_sweep([good, bad, new], workers=2, results_path=results, progress=False) == again
     assert results.read_text(encoding="utf-8") == before
@@ -209,7 +209,7 @@ def test_compare_writes_results_table_and_figure(tmp_path, capsys, monkeypatch) 
     printed = capsys.readouterr().out
     assert "| fixed | 0/2 (0 %) |" in printed and printed.strip().endswith("comparison.png")
 
-    monkeypatch.setattr(sweep, "ProcessPoolExecutor", _NoPool)  # everything is in results.jsonl
+    monkeypatch.setattr(engines, "ProcessPoolExecutor", _NoPool)  # everything is in results.jsonl
     assert main(argv) == 0
 
 

@@ -1,10 +1,13 @@
 """Parallel, resumable sweeps: many courses × walking modes, one JSON record per run.
 
 A sweep is a list of :class:`CourseTask` (one course walked in one mode). :func:`run_sweep` runs
-them in worker processes and appends each finished record as one line to a JSONL file at once, so
-an interrupted sweep keeps what it did; started again on the same file it skips the tasks already
-there. The simulations are deterministic, so the same tasks give the same records (up to the
-timing fields: solve times, real-time factor, wall time).
+them on an engine (:mod:`afmpc.engines`: local worker processes or a Ray cluster) and appends each
+finished record as one line to a JSONL file at once, so an interrupted sweep keeps what it did;
+started again on the same file it skips the tasks already there. A task's key names every field,
+the package version, a fingerprint of the code and a digest of the resolved configuration, so after
+a code or configuration change the tasks run again instead of reusing stale records. The
+simulations are deterministic, so the same tasks give the same records (up to the timing fields:
+solve times, real-time factor, wall time).
 
 A record (:func:`run_course`) holds the task, the walk's summary without the touchdown list (see
 :func:`afmpc.episode.summarize_walk`), the plan's solver report in the optimized mode and, for it,
@@ -20,22 +23,20 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
 import statistics
 import time
 import traceback
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from collections.abc import Iterable, Mapping, Sequence
+from contextlib import closing
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from afmpc import provenance
 from afmpc.controller import controller_config
+from afmpc.engines import WORKER_ENV, Engine, LocalPool, SweepError  # noqa: F401  (re-exported)
 from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are part of this API)
     MODES,
     Landing,
@@ -46,10 +47,6 @@ from afmpc.episode import (  # noqa: F401  (Landing and the foothold helpers are
 )
 from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
 from afmpc.terrain import Terrain, generate_course
-
-#: Thread counts of the numerical libraries in the workers: the sweep uses the cores with processes,
-#: and the controllers' small matrices gain nothing from BLAS threads, only contention.
-WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: Summary fields a record copies from :func:`afmpc.episode.summarize_walk`.
 SUMMARY_FIELDS = (
@@ -69,10 +66,6 @@ SUMMARY_FIELDS = (
     "wbc_failures",
     "real_time_factor",
 )
-
-
-class SweepError(AfmpcError):
-    """A sweep that cannot go on (a results file that cannot be written, a worker that died)."""
 
 
 # ---------------------------------------------------------------------------- tasks
@@ -115,8 +108,10 @@ class CourseTask:
 
     @property
     def key(self) -> str:
-        """Identifies the task in a results file: every field, so changed options rerun."""
-        return json.dumps(asdict(self), sort_keys=True)
+        """Identifies the task's record in a results file: every field, the package version, the
+        code's fingerprint and the digest of the resolved options (:func:`task_config_digest`), so
+        changed options, code or defaults rerun."""
+        return _task_key(self)
 
     @property
     def label(self) -> str:
@@ -156,6 +151,31 @@ def load_course(task: CourseTask) -> Terrain:
     return generate_course(task.seed, task.n_stones)
 
 
+def _task_key(task: CourseTask) -> str:
+    from afmpc import __version__
+
+    return json.dumps(
+        {
+            **asdict(task),
+            "afmpc": __version__,
+            "code": provenance.code_fingerprint(),
+            "config": task_config_digest(task),
+        },
+        sort_keys=True,
+    )
+
+
+def task_config_digest(task: CourseTask) -> str:
+    """Digest of everything a task's run is configured by: its :class:`WalkOptions` (with the whole
+    controller configuration) and, in the optimized mode, the planner's options."""
+    configs: list[object] = [walk_options(task)]
+    if task.mode == "optimized":
+        from afmpc.trajopt import TrajOptOptions  # the options ``_walk`` plans with
+
+        configs.append(TrajOptOptions(speed_mps=task.speed_mps))
+    return provenance.config_digest(*configs)
+
+
 def walk_options(task: CourseTask) -> WalkOptions:
     """The walking options of a task."""
     return WalkOptions(
@@ -177,6 +197,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "mode": task.mode,
         "speed_cmd_mps": task.speed_mps,
         "controller": task.controller,
+        "git_revision": provenance.git_revision(),
     }
 
 
@@ -322,73 +343,63 @@ class _ResultsFile:
         self._file.close()
 
 
-@contextmanager
-def _worker_env() -> Iterator[None]:
-    """Set WORKER_ENV while the pool starts its workers (they inherit it), then restore ours."""
-    saved = {k: os.environ.get(k) for k in WORKER_ENV}
-    os.environ.update(WORKER_ENV)
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def run_sweep(
-    tasks: Iterable[CourseTask], workers: int, results_path: Path, progress: bool = True
+    tasks: Iterable[CourseTask],
+    workers: int,
+    results_path: Path,
+    progress: bool = True,
+    engine: Engine | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the tasks on ``workers`` processes; returns their records in task order.
+    """Run the tasks on ``engine`` (default: ``workers`` local processes); returns their records in
+    task order.
 
     Tasks whose records ``results_path`` already holds are not run again (resume). Each new record
-    is appended to it as soon as its run finishes. Workers are spawned, not forked: a fork would
-    copy the parent's MuJoCo / OpenGL / CasADi state, which is not fork-safe.
+    is appended to it as soon as its run finishes, whichever engine ran it.
     """
     tasks = list(dict.fromkeys(tasks))  # a task listed twice runs once
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     results_path = Path(results_path)
     done = read_results(results_path)
-    todo = [t for t in tasks if t.key not in done]
-    records = {t.key: done[t.key] for t in tasks if t.key in done}
+    keys = {t: t.key for t in tasks}  # a key digests the whole configuration: computed once
+    todo = [t for t in tasks if keys[t] not in done]
+    records = {keys[t]: done[keys[t]] for t in tasks if keys[t] in done}
     if todo:
-        records.update(_run_pool(todo, min(workers, len(todo)), results_path, progress, len(records)))
-    return [records[t.key] for t in tasks]
+        engine = engine if engine is not None else LocalPool(workers)
+        records.update(_run_engine(engine, todo, keys, results_path, progress, len(records)))
+    return [records[keys[t]] for t in tasks]
 
 
-def _run_pool(
-    todo: list[CourseTask], workers: int, results_path: Path, progress: bool, n_done: int
+def _run_engine(
+    engine: Engine,
+    todo: list[CourseTask],
+    keys: Mapping[CourseTask, str],
+    results_path: Path,
+    progress: bool,
+    n_done: int,
 ) -> dict[str, dict[str, Any]]:
     from tqdm import tqdm
 
     out: dict[str, dict[str, Any]] = {}
     results = _ResultsFile(results_path)
-    bar = tqdm(total=n_done + len(todo), initial=n_done, desc="sweep", unit="run", disable=not progress)
-    pool = None
+    bar = tqdm(total=n_done + len(todo), initial=n_done, desc=f"sweep ({engine.name})", unit="run",
+               disable=not progress)
     try:
-        with _worker_env():
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-            futures: dict[Future, CourseTask] = {pool.submit(run_course, t): t for t in todo}
-        for future in as_completed(futures):
-            task = futures[future]
-            try:
-                record = future.result()
-            except BrokenProcessPool as exc:
-                raise SweepError(
-                    f"a worker process died during {task.label}; the finished runs are in "
-                    f"{results_path}, run again to resume"
-                ) from exc
-            results.append(record)
-            out[task.key] = record
-            failed = sum(not r["success"] for r in out.values())
-            bar.set_postfix_str(f"{len(out) - failed} ok, {failed} failed", refresh=False)
-            bar.update(1)
+        with closing(engine.map_unordered(run_course, todo)) as finished:
+            for task, record in finished:
+                if record.get("key") != keys[task]:
+                    raise SweepError(
+                        f"{task.label} ran on other afmpc code or settings than this process "
+                        f"(its key differs); install the same afmpc on the workers"
+                    )
+                results.append(record)
+                out[keys[task]] = record
+                failed = sum(not r["success"] for r in out.values())
+                bar.set_postfix_str(f"{len(out) - failed} ok, {failed} failed", refresh=False)
+                bar.update(1)
+    except SweepError as exc:
+        raise SweepError(f"{exc}; the finished runs are in {results_path}, run again to resume") from exc
     finally:
-        if pool is not None:
-            # on an interruption: drop what has not started, do not wait for what runs
-            pool.shutdown(wait=False, cancel_futures=True)
         bar.close()
         results.close()
     return out

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int
 from afmpc.cli._runs import add_controller_options, out_dir, write_json
+from afmpc.engines import ENGINES
 from afmpc.sweep import MODES
 
 #: Row labels of the snapshot strip: the paper's cases 1-3, short enough for the row height.
@@ -34,11 +35,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="walk fixed, manual and optimized gait periods over the same random courses",
         description=(
             "Runs each walking mode on the same random stepping-stone courses, in parallel worker "
-            "processes: course i is 'afmpc terrain --seed S+i' with a stone count drawn from "
+            "processes or on a Ray cluster: course i is 'afmpc terrain --seed S+i' with a stone "
+            "count drawn from "
             "[--stones-min, --stones-max] by a generator seeded with S. Writes OUTDIR/results.jsonl "
             "(one JSON record per course and mode, appended as each run finishes; running the "
             "command again on the same folder skips the runs already there, so an interrupted "
-            "comparison resumes: use a new folder after changing the controllers), comparison.md "
+            "comparison resumes; a record is reused only if it was made by the same afmpc code and "
+            "configuration, so after a change the runs are done again), comparison.md "
             "(the table it prints at the end), comparison.json (the same numbers) and comparison.png "
             "(success rate, stones reached, foothold errors). A robot that falls is a result, not "
             "an error: the exit status is 0 unless the input is bad (2)."
@@ -65,8 +68,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: 0.03)")
     add_controller_options(p)
     p.add_argument("--workers", type=bounded_int(1, 256, "--workers"), default=None, metavar="W",
-                   help=f"worker processes running courses in parallel (default: the number of CPUs, "
-                        f"here {os.cpu_count()})")
+                   help=f"worker processes running courses in parallel, or the CPUs of the local Ray "
+                        f"instance with --engine ray (default: the number of CPUs, here {os.cpu_count()})")
+    p.add_argument("--engine", choices=ENGINES, default="local",
+                   help="where the runs execute: 'local' (worker processes on this machine) or 'ray' "
+                        "(one Ray task per run; on a local Ray instance started for the sweep, or on the "
+                        "cluster at --address). Same records, resume and progress bar (default: local)")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --engine ray: the Ray cluster to run on, e.g. 'ray://head:10001', "
+                        "'head:6379' or 'auto' (its nodes need afmpc's dependencies installed; this "
+                        "afmpc package is shipped to them). Default: start a local Ray instance")
     p.add_argument("--video", action="store_true",
                    help="also draw fig6_strip.png: motion snapshots of every mode on the first course, "
                         "one row per mode (the paper's Fig. 6); reruns that course here")
@@ -77,19 +88,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from afmpc.engines import make_engine
     from afmpc.errors import ConfigError
     from afmpc.sweep import course_tasks, markdown_table, plot_comparison, run_sweep, summarize
 
     if args.stones_min > args.stones_max:
         raise ConfigError(f"--stones-max must be >= --stones-min = {args.stones_min}, got {args.stones_max}")
+    workers = args.workers or os.cpu_count() or 1
+    engine = make_engine(args.engine, workers, args.address)
     out = out_dir(args.output)
     tasks = course_tasks(
         args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
         speed_mps=args.speed, duration_s=args.duration, fixed_dt_s=args.fixed_dt,
         controller=args.controller, mpc_inertia=args.mpc_inertia,
     )
-    workers = args.workers or os.cpu_count() or 1
-    records = run_sweep(tasks, workers, out / "results.jsonl")
+    records = run_sweep(tasks, workers, out / "results.jsonl", engine=engine)
     summary = summarize(records)
     table = markdown_table(summary)
     header = (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
