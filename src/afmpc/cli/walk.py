@@ -7,6 +7,7 @@ from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int
 from afmpc.cli._runs import add_controller_options, controller_config, out_dir, write_json
+from afmpc.cli._watch import add_watch_options, check_watch_options, write_rerun
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -17,9 +18,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "Simulates the biped in MuJoCo under adaptive-frequency MPC + WBC. Writes summary.json "
             "(success, reason, distance, average speed, steps, missed footholds, stones reached, MPC/WBC "
             "solve times, real-time factor, every touchdown), walk.png (velocity vs command, height and "
-            "pitch, footholds over the stones, gait periods), velocity.png, the 1 kHz log (log.npz) and, "
-            "with --video, walk.mp4. Exit status 0 when the run succeeds, 1 when the robot falls or misses "
-            "the course, 2 on bad input."
+            "pitch, footholds over the stones, gait periods), velocity.png, the 1 kHz log (log.npz; "
+            "'afmpc replay' shows it again), with --video walk.mp4 and with --rerun a Rerun recording; "
+            "--viewer shows the run live. Exit status 0 when the run succeeds, 1 when the robot falls "
+            "or misses the course, 2 on bad input."
         ),
     )
     where = p.add_mutually_exclusive_group()
@@ -44,6 +46,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="optimized mode: track this plan (from 'afmpc plan') instead of solving one")
     add_controller_options(p)
     p.add_argument("--video", action="store_true", help="also render walk.mp4 (tracking camera, 30 fps)")
+    add_watch_options(p, live=True)
     p.add_argument("-o", "--output", type=Path, default=Path("out/walk"), metavar="DIR",
                    help="output folder (default: out/walk)")
     p.set_defaults(run=run)
@@ -51,11 +54,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from contextlib import nullcontext
+
     import numpy as np
 
     from afmpc.episode import WalkOptions, run_walk
     from afmpc.terrain import Terrain, default_course, generate_course
 
+    check_watch_options(args)
     if args.flat:
         terrain, label = None, "flat ground"
     elif args.terrain is not None:
@@ -74,7 +80,14 @@ def run(args: argparse.Namespace) -> int:
     plan = None
     if mode == "optimized":
         plan = _get_plan(args, terrain, out)
-    summary, ep, _ = run_walk(terrain, options, progress=True, plan=plan)
+    if args.viewer:
+        from afmpc.viewer import live_simulation
+
+        watch = live_simulation(args.slowmo or 1.0)
+    else:
+        watch = nullcontext()
+    with watch:
+        summary, ep, _ = run_walk(terrain, options, progress=True, plan=plan)
     summary["course"] = label
     np.savez_compressed(out / "log.npz", **ep.log)
     if terrain is not None:
@@ -84,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if args.video:
         _video(ep.log, terrain, out)
     _report(summary, label, out)
+    if args.rerun:
+        print("  " + write_rerun(ep.log, terrain, plan, args.rerun))
     return 0 if summary["success"] else 1
 
 
