@@ -17,11 +17,11 @@ demo: $(STAMP)
 	$(BIN)/afmpc demo -o out
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 
 # The long experiments behind BENCHMARKS.md (tens of minutes on 2 cores); results in out/bench.
 bench: $(STAMP)
