@@ -3,6 +3,7 @@ one-line error where none does."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -100,6 +101,29 @@ def test_viewer_draws_the_robot(tmp_path) -> None:
     assert shown > 2000, f"the robot covers only {shown} px of the screenshot"
     assert hidden < 0.02 * shown, f"{hidden} magenta px left with the robot hidden"
     assert shot.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_live_viewer_paces_the_walk(tmp_path) -> None:
+    """``afmpc walk --viewer --slowmo 10``: the simulation shows live and runs 10 times slower than
+    real time (its real-time factor is at most 0.1), then the command ends normally."""
+    display, xvfb, why = _display(tmp_path)
+    if display is None:
+        pytest.skip(why)
+    code = "import sys; from afmpc.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = ["walk", "--flat", "--duration", "0.3", "--viewer", "--slowmo", "10", "-o", str(tmp_path / "w")]
+    try:
+        env = {**os.environ, "DISPLAY": display, "PYTHONPATH": os.pathsep.join(sys.path)}
+        out = subprocess.run([sys.executable, "-c", code, *argv], env=env, capture_output=True, text=True,
+                             timeout=180)
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait()
+    assert out.returncode in (0, 1), out.stderr[-2000:]  # 1: flat ground with a time limit "fails"
+    summary = json.loads((tmp_path / "w" / "summary.json").read_text())
+    assert summary["duration_s"] == pytest.approx(0.3, abs=0.01)
+    assert summary["real_time_factor"] <= 0.105
 
 
 @pytest.mark.parametrize("argv", [["walk", "--flat", "--duration", "0.1", "--viewer"],

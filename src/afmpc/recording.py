@@ -41,7 +41,7 @@ TIMELINE = "sim_time"
 #: Length of a contact force arrow per newton [m/N]: the robot's weight (108 N) is 0.27 m.
 FORCE_SCALE_M_PER_N = 0.0025
 #: Log channels a recording needs.
-REQUIRED_CHANNELS = ("t", "qpos", "x", "foot", "contact", "u")
+REQUIRED_CHANNELS = ("t", "qpos", "x", "foot", "contact", "u", "stone", "step_index")
 
 _FOOT_ENTITIES = ("left", "right")
 _FOOT_RGB = ((40, 160, 60), (200, 40, 40))

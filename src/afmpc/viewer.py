@@ -169,6 +169,9 @@ def live_simulation(slowmo: float = 1.0, hold: bool = False) -> Iterator[None]:
     episode.Simulator = _ViewedSimulator
     try:
         yield
+        if not handles:
+            raise ViewerError("the walk did not step a simulator built by afmpc.episode, so the live "
+                              "viewer saw nothing (use 'afmpc replay LOG --viewer')")
         for handle in handles:
             while hold and handle.is_running():
                 time.sleep(1.0 / VIEWER_FPS)
