@@ -11,6 +11,7 @@ import pytest
 from afmpc import engines, provenance, sweep
 from afmpc.cli import main
 from afmpc.sweep import CourseTask, SweepError
+from afmpc.terrain import generate_course
 
 #: Record fields that measure the machine, not the run: they differ between any two runs.
 TIMING_FIELDS = ("wall_s", "mpc_solve_ms", "wbc_solve_ms", "real_time_factor")
@@ -95,6 +96,15 @@ def test_changed_config_or_code_is_run_again(tmp_path, monkeypatch) -> None:
     edited = FakeEngine()
     sweep.run_sweep(tasks, 1, results, progress=False, engine=edited)
     assert edited.ran == tasks
+
+
+def test_edited_course_file_is_another_task(tmp_path) -> None:
+    path = tmp_path / "course.json"
+    generate_course(1, 2).save(path)
+    task = CourseTask(mode="fixed", terrain_file=str(path))
+    before = task.key
+    generate_course(2, 2).save(path)
+    assert task.key != before
 
 
 def test_interrupted_sweep_keeps_finished_records(tmp_path) -> None:

@@ -60,6 +60,10 @@ def test_walk_and_replay_write_the_same_recording(tmp_path, capsys) -> None:
     ticks = frame_ticks(log["t"], 100.0)
     np.testing.assert_allclose(_trunk_translations(walked), log["qpos"][ticks, :3], atol=1e-6)
 
+    from rerun.chunk import RrdReader
+
+    assert len(RrdReader(walked).blueprints()) == 1  # the default layout travels with the data
+
     replayed = tmp_path / "replay.rrd"
     assert main(["replay", str(out / "log.npz"), "--rerun", str(replayed)]) == 0
     assert recording_contents(replayed) == contents  # course.json is found next to the log

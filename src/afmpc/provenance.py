@@ -21,13 +21,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 _CODE_SUFFIXES = (".py", ".xml", ".json")
 
 
-@cache
-def code_fingerprint() -> str:
-    """SHA-256 (first 16 hex digits) of every source and asset file of the installed package.
-
-    Unlike the git revision it also sees uncommitted edits, and it is the same on every machine
-    that runs the same code (a Ray worker with the package shipped to it computes the same value).
-    """
+def _fingerprint_files() -> str:
     h = hashlib.sha256()
     for path in sorted(p for p in PACKAGE_DIR.rglob("*") if p.suffix in _CODE_SUFFIXES and p.is_file()):
         h.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
@@ -35,6 +29,21 @@ def code_fingerprint() -> str:
         h.update(path.read_bytes())
         h.update(b"\0")
     return h.hexdigest()[:16]
+
+
+#: Taken when the package is imported, so that it describes the code this process runs even if the
+#: files change afterwards (a worker started after an edit has another fingerprint than its driver).
+_FINGERPRINT = _fingerprint_files()
+
+
+def code_fingerprint() -> str:
+    """SHA-256 (first 16 hex digits) of every source and asset file of the package, as they were
+    when this process imported it.
+
+    Unlike the git revision it also sees uncommitted edits, and it is the same on every machine
+    that runs the same code (a Ray worker with the package shipped to it computes the same value).
+    """
+    return _FINGERPRINT
 
 
 @cache

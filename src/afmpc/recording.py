@@ -18,6 +18,8 @@ MuJoCo's kinematics; nothing is simulated again. One timeline, ``sim_time`` [s],
   CoM height and its reference, trunk pitch, the MPC sampling time dt, the MPC solve times (at each
   solve) and the WBC's.
 
+The file also holds a blueprint: the viewer opens on the 3D scene beside one panel per plot.
+
 :func:`recording_contents` reads a file back with Rerun's own reader (``rerun.chunk.RrdReader``) and
 counts the samples of every entity.
 """
@@ -151,6 +153,7 @@ def write_recording(
         _log_points(rec, log, t, ticks, plan)
         _log_forces(rec, log, t, ticks)
         _log_plots(rec, log, t, n)
+        rec.send_blueprint(_blueprint())
         rec.flush()
     finally:
         rec.disconnect()
@@ -269,6 +272,28 @@ def _log_plots(rec, log, t: np.ndarray, n: int) -> None:
         keep = values > 0.0 if solves_only else np.ones(n, dtype=bool)
         rec.send_columns(entity, indexes=_time(t[keep]), columns=rr.Scalars.columns(scalars=values[keep]))
         rec.log(entity, rr.SeriesLines(names=entity.removeprefix("plots/")), static=True)
+
+
+#: The plot panels of the recording's default layout: (title, entity path under plots/).
+PLOT_PANELS = (
+    ("forward velocity [m/s]", "velocity"),
+    ("CoM height [m]", "height"),
+    ("trunk pitch [deg]", "pitch_deg"),
+    ("MPC sampling time dt [s]", "mpc_dt_s"),
+    ("solve times [ms]", "solve_ms"),
+)
+
+
+def _blueprint():
+    """The viewer's default layout: the 3D scene on the left, one time-series panel per plot."""
+    import rerun.blueprint as rrb
+
+    plots = [rrb.TimeSeriesView(origin=f"plots/{path}", name=title) for title, path in PLOT_PANELS]
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="robot and stones"), rrb.Vertical(*plots),
+                       column_shares=[3, 2]),
+        collapse_panels=True,
+    )
 
 
 def recording_contents(path: str | Path) -> dict[str, dict[str, int]]:

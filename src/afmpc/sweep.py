@@ -167,12 +167,18 @@ def _task_key(task: CourseTask) -> str:
 
 def task_config_digest(task: CourseTask) -> str:
     """Digest of everything a task's run is configured by: its :class:`WalkOptions` (with the whole
-    controller configuration) and, in the optimized mode, the planner's options."""
+    controller configuration), in the optimized mode the planner's options, and the contents of
+    its course file if it has one (an edited file is another course)."""
     configs: list[object] = [walk_options(task)]
     if task.mode == "optimized":
         from afmpc.trajopt import TrajOptOptions  # the options ``_walk`` plans with
 
         configs.append(TrajOptOptions(speed_mps=task.speed_mps))
+    if task.terrain_file is not None:
+        try:
+            configs.append(Path(task.terrain_file).read_bytes())
+        except OSError:
+            configs.append("course file unreadable")  # the run records why
     return provenance.config_digest(*configs)
 
 
