@@ -8,7 +8,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -72,13 +71,16 @@ def _display(tmp_path: Path):
     xvfb = shutil.which("Xvfb")
     if xvfb is None:
         return None, None, "no display: DISPLAY is not set and Xvfb is not installed"
-    number = f":{90 + os.getpid() % 9}"
-    proc = subprocess.Popen([xvfb, number, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(1.0)
-    if proc.poll() is not None:
-        return None, None, f"no display: Xvfb could not start on {number}"
-    return number, proc, None
+    read, write = os.pipe()  # Xvfb picks a free display and writes its number to ``write``
+    proc = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten",
+                             "tcp"], pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    with os.fdopen(read) as f:
+        number = f.readline().strip()
+    if proc.poll() is not None or not number:
+        proc.kill()
+        return None, None, "no display: DISPLAY is not set and Xvfb could not start"
+    return f":{number}", proc, None
 
 
 @pytest.mark.slow
