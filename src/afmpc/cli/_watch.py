@@ -15,10 +15,11 @@ def add_watch_options(p: argparse.ArgumentParser, live: bool) -> None:
                         "reference, planned and actual footholds, contact forces as arrows, and the plots "
                         "(velocity, height, pitch, MPC dt, solve times) on one timeline 'sim_time'; open "
                         "it with 'rerun FILE.rrd'")
-    what = "the simulation as it runs, in real time" if live else "the logged run, in real time"
+    what = ("the simulation as it runs, in real time; the window closes when the run ends" if live
+            else "the logged run, in real time; close the window to exit")
     p.add_argument("--viewer", action="store_true",
-                   help=f"open MuJoCo's interactive viewer and show {what} (needs a display; "
-                        f"close the window to go on)")
+                   help=f"open MuJoCo's interactive viewer (camera tracking the trunk) and show {what} "
+                        f"(needs a display, e.g. 'xvfb-run')")
     p.add_argument("--slowmo", type=bounded_float(0.1, 100.0, "--slowmo"), default=None, metavar="K",
                    help="with --viewer: play K times slower than real time (default: 1)")
 
