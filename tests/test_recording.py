@@ -82,3 +82,13 @@ def test_replay_bad_log_is_one_line(tmp_path, capsys) -> None:
     assert main(["replay", str(bad), "--rerun", str(tmp_path / "x.rrd")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("afmpc replay: error: cannot read log") and "\n" not in err
+
+
+def test_walk_rerun_into_an_impossible_folder_fails_before_walking(tmp_path, capsys) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    argv = ["walk", "--flat", "--rerun", str(blocker / "sub" / "x.rrd"), "-o", str(tmp_path / "w")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("afmpc walk: error: --rerun: cannot create folder") and "\n" not in err
+    assert not (tmp_path / "w").exists()

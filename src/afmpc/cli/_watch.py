@@ -32,6 +32,12 @@ def check_watch_options(args: argparse.Namespace) -> None:
 
     if args.slowmo is not None and not args.viewer:
         raise ConfigError("--slowmo needs --viewer")
+    if args.rerun is not None:  # a walk must not simulate for a file it cannot write
+        try:
+            args.rerun.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--rerun: cannot create folder {str(args.rerun.parent)!r} "
+                              f"({exc.strerror})") from None
     if args.viewer:
         require_display()
 
