@@ -64,14 +64,18 @@ def simulate(
     on_tick: Callable[[Simulator, LocomotionController], None] | None = None,
     progress: bool = False,
     desc: str = "sim",
+    on_step: Callable[[Simulator], None] | None = None,
 ) -> Episode:
     """Run the closed loop until ``duration_s``, a fall, or ``stop`` returns a reason.
+
+    ``on_tick(sim, controller)`` runs before each control tick (a mode's period picker),
+    ``on_step(sim)`` after the simulator stepped (an observer: a live viewer, a recorder).
 
     The loop runs with one BLAS thread (:func:`afmpc.reproducible.blas_threads`): OpenBLAS rounds
     differently with its thread count, and the loop's small products gain nothing from threads.
     """
     with blas_threads(1):
-        return _simulate(sim, controller, duration_s, stop, on_tick, progress, desc)
+        return _simulate(sim, controller, duration_s, stop, on_tick, progress, desc, on_step)
 
 
 def _simulate(
@@ -82,6 +86,7 @@ def _simulate(
     on_tick: Callable[[Simulator, LocomotionController], None] | None,
     progress: bool,
     desc: str,
+    on_step: Callable[[Simulator], None] | None,
 ) -> Episode:
     log = Logger()
     robot = controller.robot
@@ -122,6 +127,8 @@ def _simulate(
             stone=[-1 if s is None else s for s in st.stone],
         )
         sim.step(tau)
+        if on_step is not None:
+            on_step(sim)
         if bar is not None:
             bar.update(1)
         why = sim.fall_reason()
@@ -208,10 +215,12 @@ def run_walk(
     robot: RobotModel | None = None,
     progress: bool = False,
     plan=None,
+    on_step: Callable[[Simulator], None] | None = None,
 ) -> tuple[WalkSummary, Episode]:
     """Walk on a course (or flat ground when ``terrain`` is None); returns (summary, episode).
 
-    ``plan`` (an :class:`afmpc.plan.Plan`) is required by the optimized mode.
+    ``plan`` (an :class:`afmpc.plan.Plan`) is required by the optimized mode; ``on_step(sim)`` is
+    called after every control tick (e.g. :func:`afmpc.viewer.live_simulation`'s observer).
     """
     robot = robot if robot is not None else RobotModel()
     flat = terrain is None
@@ -221,7 +230,7 @@ def run_walk(
     stop = None if flat else goal_stop(course)
     ep = simulate(
         sim, setup.controller, options.time_limit_s, stop=stop, on_tick=setup.on_tick, progress=progress,
-        desc=options.mode,
+        desc=options.mode, on_step=on_step,
     )
     summary = summarize_walk(course, ep, options, flat)
     if plan is not None:

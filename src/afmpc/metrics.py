@@ -33,9 +33,9 @@ def on_stone_top(terrain: Terrain, stone: int, x: float) -> bool:
     return bool(overlap >= MIN_OVERLAP_M)
 
 
-def touchdowns(log: dict[str, np.ndarray], terrain: Terrain) -> list[Touchdown]:
+def touchdowns(log: dict[str, np.ndarray], terrain: Terrain | None = None) -> list[Touchdown]:
     """Every touchdown of the 1 kHz log, in time order: the first tick of each contact interval
-    after a swing, per foot."""
+    after a swing, per foot (``on_stone`` needs the ``terrain``; without it, False)."""
     out = []
     contact = log["contact"].astype(bool)
     for foot in range(2):
@@ -51,7 +51,7 @@ def touchdowns(log: dict[str, np.ndarray], terrain: Terrain) -> list[Touchdown]:
                     y=float(p[1]),
                     z=float(p[2]),
                     stone=stone,
-                    on_stone=on_stone_top(terrain, stone, float(p[0])),
+                    on_stone=terrain is not None and on_stone_top(terrain, stone, float(p[0])),
                     tick=int(i),
                 )
             )

@@ -1,10 +1,13 @@
 """Parallel, resumable sweeps: many courses × walking modes, one JSON record per run.
 
 A sweep is a list of :class:`CourseTask` (one course walked in one mode). :func:`run_sweep` runs
-them in worker processes and appends each finished record as one line to a JSONL file at once, so
-an interrupted sweep keeps what it did; started again on the same file it skips the tasks already
-there. The simulations are deterministic, so the same tasks give the same records (up to the
-timing fields: solve times, real-time factor, wall time).
+them on an engine (:mod:`afmpc.engines`: local worker processes or a Ray cluster) and appends each
+finished record as one line to a JSONL file at once, so an interrupted sweep keeps what it did;
+started again on the same file it skips the tasks already there. A task's key names every field,
+the package version, a fingerprint of the code and a digest of the resolved configuration, so after
+a code or configuration change the tasks run again instead of reusing stale records. The
+simulations are deterministic, so the same tasks give the same records (up to the timing fields:
+solve times, real-time factor, wall time).
 
 A record (:func:`run_course`) holds the task, the walk's summary without the touchdown list (see
 :func:`afmpc.episode.summarize_walk`), the plan's solver report in the optimized mode and, for it,
@@ -20,21 +23,18 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
-import statistics
 import time
 import traceback
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from collections.abc import Iterable, Mapping, Sequence
+from contextlib import closing
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from afmpc import provenance
+from afmpc.engines import WORKER_ENV, Engine, LocalPool, SweepError  # noqa: F401  (re-exported)
 from afmpc.episode import run_walk
 from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
 from afmpc.factory import MODES, WalkOptions, controller_config
@@ -43,11 +43,14 @@ from afmpc.metrics import (  # noqa: F401  (Landing and the foothold helpers are
     foothold_errors,
     planned_landings,
 )
+from afmpc.report import (  # noqa: F401  (the sweep's tables and figures, part of this API)
+    markdown_table,
+    plot_comparison,
+    stepping_errors,
+    summarize,
+    summarize_mode,
+)
 from afmpc.terrain import Terrain, generate_course
-
-#: Thread counts of the numerical libraries in the workers: the sweep uses the cores with processes,
-#: and the controllers' small matrices gain nothing from BLAS threads, only contention.
-WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: Summary fields a record copies from :func:`afmpc.episode.summarize_walk`.
 SUMMARY_FIELDS = (
@@ -68,10 +71,6 @@ SUMMARY_FIELDS = (
     "real_time_factor",
     "plan_tracking",
 )
-
-
-class SweepError(AfmpcError):
-    """A sweep that cannot go on (a results file that cannot be written, a worker that died)."""
 
 
 # ---------------------------------------------------------------------------- tasks
@@ -114,8 +113,10 @@ class CourseTask:
 
     @property
     def key(self) -> str:
-        """Identifies the task in a results file: every field, so changed options rerun."""
-        return json.dumps(asdict(self), sort_keys=True)
+        """Identifies the task's record in a results file: every field, the package version, the
+        code's fingerprint and the digest of the resolved options (:func:`task_config_digest`), so
+        changed options, code or defaults rerun."""
+        return _task_key(self)
 
     @property
     def label(self) -> str:
@@ -155,6 +156,42 @@ def load_course(task: CourseTask) -> Terrain:
     return generate_course(task.seed, task.n_stones)
 
 
+def _task_key(task: CourseTask) -> str:
+    from afmpc import __version__
+
+    return json.dumps(
+        {
+            **asdict(task),
+            "afmpc": __version__,
+            "code": provenance.code_fingerprint(),
+            "config": task_config_digest(task),
+        },
+        sort_keys=True,
+    )
+
+
+def task_config_digest(task: CourseTask) -> str:
+    """Digest of everything a task's run is configured by: its :class:`WalkOptions` (with the whole
+    controller configuration), in the optimized mode the planner's options, and the contents of
+    its course file if it has one (an edited file is another course)."""
+    configs: list[object] = [walk_options(task)]
+    if task.mode == "optimized":
+        configs.append(plan_options(task))
+    if task.terrain_file is not None:
+        try:
+            configs.append(Path(task.terrain_file).read_bytes())
+        except OSError:
+            configs.append("course file unreadable")  # the run records why
+    return provenance.config_digest(*configs)
+
+
+def plan_options(task: CourseTask):
+    """The planner's options of an optimized-mode task (:class:`afmpc.trajopt.TrajOptOptions`)."""
+    from afmpc.trajopt import TrajOptOptions  # CasADi: only when planning
+
+    return TrajOptOptions(speed_mps=task.speed_mps)
+
+
 def walk_options(task: CourseTask) -> WalkOptions:
     """The walking options of a task."""
     return WalkOptions(
@@ -176,6 +213,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "mode": task.mode,
         "speed_cmd_mps": task.speed_mps,
         "controller": task.controller,
+        "git_revision": provenance.git_revision(),
     }
 
 
@@ -228,10 +266,10 @@ def _walk(task: CourseTask, record: dict[str, Any], progress: bool):
         plan = None
         record["plan"] = None
         if task.mode == "optimized":
-            from afmpc.trajopt import TrajOptOptions, plan_trajectory  # CasADi: only when planning
+            from afmpc.trajopt import plan_trajectory  # CasADi: only when planning
 
             try:
-                plan = plan_trajectory(terrain, TrajOptOptions(speed_mps=task.speed_mps))
+                plan = plan_trajectory(terrain, plan_options(task))
             except (InfeasiblePlanError, SolverError) as exc:
                 return _failed(record, f"plan failed: {exc}", stepping), None
             record["plan"] = _plan_report(plan)
@@ -254,14 +292,6 @@ def run_course(task: CourseTask) -> dict[str, Any]:
     return jsonable(record)
 
 
-def stepping_errors(record: Mapping[str, Any]) -> list[float]:
-    """A record's foothold errors [m] on stepping stones (platform footholds are free to slide)."""
-    n = record.get("stepping_stones") or 0
-    return [
-        f["error_m"]
-        for f in record.get("footholds") or []
-        if f["error_m"] is not None and 1 <= f["stone"] <= n
-    ]
 
 
 # ---------------------------------------------------------------------------- the sweep
@@ -322,266 +352,64 @@ class _ResultsFile:
         self._file.close()
 
 
-@contextmanager
-def _worker_env() -> Iterator[None]:
-    """Set WORKER_ENV while the pool starts its workers (they inherit it), then restore ours."""
-    saved = {k: os.environ.get(k) for k in WORKER_ENV}
-    os.environ.update(WORKER_ENV)
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def run_sweep(
-    tasks: Iterable[CourseTask], workers: int, results_path: Path, progress: bool = True
+    tasks: Iterable[CourseTask],
+    workers: int,
+    results_path: Path,
+    progress: bool = True,
+    engine: Engine | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the tasks on ``workers`` processes; returns their records in task order.
+    """Run the tasks on ``engine`` (default: ``workers`` local processes); returns their records in
+    task order.
 
     Tasks whose records ``results_path`` already holds are not run again (resume). Each new record
-    is appended to it as soon as its run finishes. Workers are spawned, not forked: a fork would
-    copy the parent's MuJoCo / OpenGL / CasADi state, which is not fork-safe.
+    is appended to it as soon as its run finishes, whichever engine ran it.
     """
     tasks = list(dict.fromkeys(tasks))  # a task listed twice runs once
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     results_path = Path(results_path)
     done = read_results(results_path)
-    todo = [t for t in tasks if t.key not in done]
-    records = {t.key: done[t.key] for t in tasks if t.key in done}
+    keys = {t: t.key for t in tasks}  # a key digests the whole configuration: computed once
+    todo = [t for t in tasks if keys[t] not in done]
+    records = {keys[t]: done[keys[t]] for t in tasks if keys[t] in done}
     if todo:
-        records.update(_run_pool(todo, min(workers, len(todo)), results_path, progress, len(records)))
-    return [records[t.key] for t in tasks]
+        engine = engine if engine is not None else LocalPool(workers)
+        records.update(_run_engine(engine, todo, keys, results_path, progress, len(records)))
+    return [records[keys[t]] for t in tasks]
 
 
-def _run_pool(
-    todo: list[CourseTask], workers: int, results_path: Path, progress: bool, n_done: int
+def _run_engine(
+    engine: Engine,
+    todo: list[CourseTask],
+    keys: Mapping[CourseTask, str],
+    results_path: Path,
+    progress: bool,
+    n_done: int,
 ) -> dict[str, dict[str, Any]]:
     from tqdm import tqdm
 
     out: dict[str, dict[str, Any]] = {}
     results = _ResultsFile(results_path)
-    bar = tqdm(total=n_done + len(todo), initial=n_done, desc="sweep", unit="run", disable=not progress)
-    pool = None
+    bar = tqdm(total=n_done + len(todo), initial=n_done, desc=f"sweep ({engine.name})", unit="run",
+               disable=not progress)
     try:
-        with _worker_env():
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-            futures: dict[Future, CourseTask] = {pool.submit(run_course, t): t for t in todo}
-        for future in as_completed(futures):
-            task = futures[future]
-            try:
-                record = future.result()
-            except BrokenProcessPool as exc:
-                raise SweepError(
-                    f"a worker process died during {task.label}; the finished runs are in "
-                    f"{results_path}, run again to resume"
-                ) from exc
-            results.append(record)
-            out[task.key] = record
-            failed = sum(not r["success"] for r in out.values())
-            bar.set_postfix_str(f"{len(out) - failed} ok, {failed} failed", refresh=False)
-            bar.update(1)
+        with closing(engine.map_unordered(run_course, todo)) as finished:
+            for task, record in finished:
+                if record.get("key") != keys[task]:
+                    raise SweepError(
+                        f"{task.label} ran on other afmpc code or settings than this process "
+                        f"(its key differs); install the same afmpc on the workers"
+                    )
+                results.append(record)
+                out[keys[task]] = record
+                failed = sum(not r["success"] for r in out.values())
+                bar.set_postfix_str(f"{len(out) - failed} ok, {failed} failed", refresh=False)
+                bar.update(1)
+    except SweepError as exc:
+        raise SweepError(f"{exc}; the finished runs are in {results_path}, run again to resume") from exc
     finally:
-        if pool is not None:
-            # on an interruption: drop what has not started, do not wait for what runs
-            pool.shutdown(wait=False, cancel_futures=True)
         bar.close()
         results.close()
     return out
 
-
-# ---------------------------------------------------------------------------- summary
-def _median(values: Iterable[float | None]) -> float | None:
-    values = [v for v in values if v is not None]
-    return float(statistics.median(values)) if values else None
-
-
-def _mean(values: Iterable[float | None]) -> float | None:
-    values = [v for v in values if v is not None]
-    return float(statistics.fmean(values)) if values else None
-
-
-def _stat(record: Mapping[str, Any], name: str, key: str) -> float | None:
-    value = record.get(name)
-    return value.get(key) if isinstance(value, Mapping) else None
-
-
-def _fraction(record: Mapping[str, Any]) -> float:
-    """Fraction of a course's stepping stones the robot reached (a course with stones)."""
-    return record["stones_reached"] / record["stepping_stones"]
-
-
-def summarize_mode(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Per-mode numbers of :func:`summarize` for the records of one mode."""
-    ok = [r for r in records if r["success"]]
-    with_stones = [r for r in records if r.get("stepping_stones")]
-    errors = [abs(e) for r in records for e in stepping_errors(r)]
-    rates_min = [_stat(r, "mpc_rate_hz", "min") for r in records]
-    rates_max = [_stat(r, "mpc_rate_hz", "max") for r in records]
-    rates_min = [v for v in rates_min if v is not None]
-    rates_max = [v for v in rates_max if v is not None]
-    return {
-        "courses": len(records),
-        "successes": len(ok),
-        "success_rate": len(ok) / len(records) if records else None,
-        "plan_failures": sum(str(r["reason"]).startswith("plan failed") for r in records),
-        "errors": sum(str(r["reason"]).startswith(("error", "crashed")) for r in records),
-        "stones_reached_fraction_mean": _mean(_fraction(r) for r in with_stones),
-        "stones_reached_total": sum(r["stones_reached"] or 0 for r in records),
-        "stepping_stones_total": sum(r.get("stepping_stones") or 0 for r in records),
-        "foothold_error_median_m": _median(errors),
-        "footholds_measured": len(errors),
-        "avg_speed_mps_mean": _mean(r["avg_speed_mps"] for r in ok),
-        "mpc_rate_hz": {"min": min(rates_min, default=None), "max": max(rates_max, default=None)},
-        "mpc_solve_ms_median": _median(_stat(r, "mpc_solve_ms", "median") for r in records),
-        "wbc_solve_ms_median": _median(_stat(r, "wbc_solve_ms", "median") for r in records),
-        "real_time_factor_median": _median(r.get("real_time_factor") for r in records),
-    }
-
-
-def summarize(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per mode (in MODES order): runs, successes and rate, plan failures, errors (runs that never
-    walked), mean fraction of stepping stones reached (over courses with stones) and the totals,
-    median |foothold error| on stepping stones [m] (optimized mode) and how many, mean average speed
-    of the successful runs [m/s], MPC rate range [Hz], medians of the per-run median MPC and WBC
-    solve times [ms] and of the real-time factors. None where there is nothing to average."""
-    records = list(records)
-    return {
-        mode: summarize_mode([r for r in records if r["mode"] == mode])
-        for mode in MODES
-        if any(r["mode"] == mode for r in records)
-    }
-
-
-def _fmt(value: float | None, spec: str, unit: str = "", scale: float = 1.0) -> str:
-    return "–" if value is None else f"{scale * value:{spec}}{unit}"
-
-
-def markdown_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
-    """The summary as a Markdown table, one row per mode."""
-    header = (
-        "mode",
-        "success",
-        "stones reached",
-        "foothold error (median)",
-        "avg speed (successes)",
-        "MPC rate",
-        "MPC solve (median)",
-        "WBC solve (median)",
-        "real-time factor",
-    )
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    for mode, s in summary.items():
-        success = f"{s['successes']}/{s['courses']} ({_fmt(s['success_rate'], '.0f', ' %', 100)})"
-        stones = (
-            f"{_fmt(s['stones_reached_fraction_mean'], '.0f', ' %', 100)} "
-            f"({s['stones_reached_total']}/{s['stepping_stones_total']})"
-        )
-        rate = s["mpc_rate_hz"]
-        rate_txt = "–" if rate["min"] is None else f"{rate['min']:.0f}–{rate['max']:.0f} Hz"
-        row = (
-            mode,
-            success,
-            stones,
-            _fmt(s["foothold_error_median_m"], ".1f", " mm", 1000),
-            _fmt(s["avg_speed_mps_mean"], ".2f", " m/s"),
-            rate_txt,
-            _fmt(s["mpc_solve_ms_median"], ".2f", " ms"),
-            _fmt(s["wbc_solve_ms_median"], ".3f", " ms"),
-            _fmt(s["real_time_factor_median"], ".2f"),
-        )
-        lines.append("| " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
-
-
-# ---------------------------------------------------------------------------- figure
-#: Bin width of the foothold error histogram [mm]: the scale of a stone (40-100 mm) in a few bins.
-ERROR_BIN_MM = 10.0
-
-
-def _error_bins(errors_mm: Sequence[float]) -> np.ndarray:
-    """Bin edges ERROR_BIN_MM apart covering the errors, widened when there would be over 60."""
-    lo, hi = min(errors_mm), max(errors_mm)
-    width = max(ERROR_BIN_MM, (hi - lo) / 60.0)
-    return np.arange(np.floor(lo / width) * width, hi + width, width)
-
-
-def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
-    """Success rate per mode (bars), fraction of stones reached per course (box and points) and the
-    optimized mode's foothold errors on stepping stones (histogram); writes a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    from afmpc.viz import STYLE, save_figure
-
-    summary = summarize(records)
-    modes = list(summary)
-    fig, axes = plt.subplots(1, 3, figsize=(13.0, 3.8), layout="constrained")
-    colors = {"fixed": "tab:gray", "manual": "tab:orange", "optimized": "tab:blue"}
-    xs = np.arange(len(modes))
-
-    ax = axes[0]
-    rates = [100.0 * (summary[m]["success_rate"] or 0.0) for m in modes]
-    ax.bar(xs, rates, color=[colors[m] for m in modes])
-    for x, m, r in zip(xs, modes, rates, strict=True):
-        ax.text(x, r + 2.0, f"{summary[m]['successes']}/{summary[m]['courses']}", ha="center", fontsize=9)
-    ax.set_ylim(0.0, 112.0)
-    ax.set_ylabel("success rate [%]")
-    ax.set_title("Courses crossed without a miss", loc="left", fontsize=STYLE.title_font_pt)
-
-    ax = axes[1]
-    fractions = [
-        [100.0 * _fraction(r) for r in records if r["mode"] == m and r.get("stepping_stones")] for m in modes
-    ]
-    if any(fractions):
-        ax.boxplot([f if f else [np.nan] for f in fractions], positions=xs, widths=0.5)
-        jitter = np.random.default_rng(0)  # fixed: the same records draw the same figure
-        for x, m, f in zip(xs, modes, fractions, strict=True):
-            ax.plot(x + jitter.uniform(-0.12, 0.12, len(f)), f, "o", color=colors[m], ms=4, alpha=0.7)
-    ax.set_ylim(-5.0, 105.0)
-    ax.set_ylabel("stepping stones reached [%]")
-    ax.set_title("Progress along each course", loc="left", fontsize=STYLE.title_font_pt)
-
-    for ax in axes[:2]:
-        ax.set_xticks(xs, modes)
-        ax.grid(True, axis="y", alpha=0.35)
-
-    ax = axes[2]
-    errors = [1000.0 * e for r in records if r["mode"] == "optimized" for e in stepping_errors(r)]
-    if errors:
-        ax.hist(errors, bins=_error_bins(errors), color=colors["optimized"], alpha=0.85)
-        ax.axvline(0.0, color="k", lw=0.8)
-        median = 1000.0 * summary["optimized"]["foothold_error_median_m"]
-        ax.text(
-            0.02,
-            0.97,
-            f"{len(errors)} touchdowns\nmedian |error| {median:.1f} mm",
-            transform=ax.transAxes,
-            ha="left",
-            va="top",
-            fontsize=STYLE.legend_font_pt + 1,
-        )
-    else:
-        ax.text(
-            0.5,
-            0.5,
-            "no optimized footholds on stones",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            color="0.4",
-        )
-    ax.set_title("Optimized: foothold error on stepping stones", loc="left", fontsize=STYLE.title_font_pt)
-    ax.set_xlabel("actual - planned foothold x [mm]")
-    ax.set_ylabel("touchdowns")
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.grid(True, alpha=0.35)
-
-    return save_figure(fig, path)
