@@ -1,0 +1,184 @@
+"""One thin wrapper around ProxQP's dense solver, shared by the MPC (eq. 8-9d) and the WBC (eq. 12-13).
+
+A problem is ``minimize 1/2 x^T H x + g^T x  s.t.  A x = b,  l <= C x <= u``. :class:`QpSolver`
+keeps one warm-started ProxQP instance per *key* the caller chooses (the WBC: stance pattern and
+size; the MPC: size), drops an instance after a failure (so the next solve starts cold rather than
+from a failed iterate), times the solve and returns a :class:`QpSolution` whose residuals are
+recomputed from the problem data, not taken from the solver's scaled internal ones.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Hashable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import proxsuite
+
+from afmpc.errors import ConfigError
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+#: ProxQP's infeasibility thresholds. Its defaults (1e-4) report the MPC's and the WBC's QPs, well
+#: posed but badly conditioned (the MPC's input weight R = 1e-6), as primal infeasible after a few
+#: iterations; 1e-9 lets it converge on them.
+EPS_INFEASIBLE = 1e-9
+
+
+@dataclass(frozen=True)
+class QpSettings:
+    """Solver settings.
+
+    Attributes:
+        eps_abs: absolute tolerance on the primal and dual residuals (units of the rows: N, N m or
+            the cost's gradient); the relative tolerance is 0 so that the accuracy does not depend
+            on the problem's scale.
+        max_iter: iteration limit (a real-time loop cannot wait for a hard problem).
+        eps_infeasible: primal and dual infeasibility thresholds (see :data:`EPS_INFEASIBLE`).
+    """
+
+    eps_abs: float
+    max_iter: int
+    eps_infeasible: float = EPS_INFEASIBLE
+
+    def __post_init__(self) -> None:
+        if not self.eps_abs > 0.0:
+            raise ConfigError(f"eps_abs must be > 0, got {self.eps_abs}")
+        if self.max_iter < 1:
+            raise ConfigError(f"max_iter must be >= 1, got {self.max_iter}")
+        if not self.eps_infeasible > 0.0:
+            raise ConfigError(f"eps_infeasible must be > 0, got {self.eps_infeasible}")
+
+
+@dataclass(frozen=True)
+class QpData:
+    """The problem as solved: minimize 1/2 x^T H x + g^T x  s.t.  A x = b,  lo <= C x <= hi."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray | None
+    b: np.ndarray | None
+    C: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """One solve's outcome; its residuals are recomputed from the problem data when asked for
+    (a 1 kHz loop that does not read them does not pay for them).
+
+    Attributes:
+        x: the solver's final iterate (n,) (the solution when ``found``).
+        y, z: its multipliers of the equality (n_eq,) and inequality (n_in,) rows.
+        found: the solver reports the problem solved.
+        status: the solver's status name (e.g. ``PROXQP_SOLVED``, ``PROXQP_MAX_ITER_REACHED``).
+        iterations: the solver's iteration count.
+        solve_ms: set-up (init or warm-started update) plus solve [ms].
+        data: the problem.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    found: bool
+    status: str
+    iterations: int
+    solve_ms: float
+    data: QpData
+
+    @cached_property
+    def primal_residual(self) -> float:
+        """Max violation of A x = b and lo <= C x <= hi (units of the rows)."""
+        d = self.data
+        Cx = d.C @ self.x
+        primal = max(0.0, float(np.max(Cx - d.hi, initial=0.0)), float(np.max(d.lo - Cx, initial=0.0)))
+        if d.A is not None and d.A.shape[0]:
+            primal = max(primal, float(np.max(np.abs(d.A @ self.x - d.b))))
+        return primal
+
+    @cached_property
+    def dual_residual(self) -> float:
+        """Max |H x + g + A^T y + C^T z| (stationarity of the Lagrangian)."""
+        d = self.data
+        grad = d.H @ self.x + d.g + d.C.T @ self.z
+        if d.A is not None and d.A.shape[0]:
+            grad += d.A.T @ self.y
+        return float(np.max(np.abs(grad)))
+
+
+class QpSolver:
+    """Warm-started ProxQP dense instances, one per caller-chosen key.
+
+    ``max_instances``: how many keys to keep; when a new key would exceed it the oldest instance is
+    dropped (None: keep every key).
+    """
+
+    def __init__(self, settings: QpSettings, max_instances: int | None = None) -> None:
+        if max_instances is not None and max_instances < 1:
+            raise ConfigError(f"max_instances must be >= 1 or None, got {max_instances}")
+        self.settings = settings
+        self.max_instances = max_instances
+        self._qps: dict[Hashable, tuple[proxsuite.proxqp.dense.QP, tuple[int, int, int]]] = {}
+
+    def reset(self) -> None:
+        """Forget every instance (the next solve of each key starts cold)."""
+        self._qps.clear()
+
+    def _new(self, key: Hashable, dims: tuple[int, int, int]) -> proxsuite.proxqp.dense.QP:
+        if self.max_instances is not None:
+            while len(self._qps) >= self.max_instances:
+                self._qps.pop(next(iter(self._qps)))
+        qp = proxsuite.proxqp.dense.QP(*dims)
+        s = qp.settings
+        s.eps_abs = self.settings.eps_abs
+        s.eps_rel = 0.0
+        s.eps_primal_inf = self.settings.eps_infeasible
+        s.eps_dual_inf = self.settings.eps_infeasible
+        s.max_iter = self.settings.max_iter
+        s.verbose = False
+        self._qps[key] = (qp, dims)
+        return qp
+
+    def solve(
+        self,
+        key: Hashable,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> QpSolution:
+        """Solve with the instance of ``key``, warm-started from its previous result when it exists
+        and has the same dimensions; ``A``, ``b`` None: no equality rows."""
+        t0 = time.perf_counter()
+        dims = (H.shape[0], 0 if A is None else A.shape[0], C.shape[0])
+        entry = self._qps.get(key)
+        if entry is None or entry[1] != dims:
+            qp = self._new(key, dims)
+            qp.init(H, g, A, b, C, lo, hi)
+        else:
+            qp = entry[0]
+            qp.settings.initial_guess = _WARM_START
+            qp.update(H=H, g=g, A=A, b=b, C=C, l=lo, u=hi)
+        qp.solve()
+        solve_ms = 1e3 * (time.perf_counter() - t0)
+        res = qp.results
+        info = res.info
+        found = info.status == _SOLVED
+        if not found:
+            self._qps.pop(key, None)  # the next solve of this key starts cold
+        return QpSolution(
+            x=np.array(res.x),
+            y=np.array(res.y),
+            z=np.array(res.z),
+            found=found,
+            status=info.status.name,
+            iterations=int(info.iter),
+            solve_ms=solve_ms,
+            data=QpData(H, g, A, b, C, lo, hi),
+        )

@@ -1,0 +1,74 @@
+"""The whole-body controller's settings and its per-tick result."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from afmpc.contact import ContactLimits
+from afmpc.errors import ConfigError
+from afmpc.qp import QpSettings
+
+
+@dataclass(frozen=True)
+class WbcConfig:
+    """Gains and weights of the whole-body controller.
+
+    Attributes:
+        kp_pos, kd_pos: PD gains of the CoM position task (eq. 11) [1/s^2], [1/s].
+        kp_ori, kd_ori: PD gains of the trunk orientation task [1/s^2], [1/s].
+        w_qdd_base: diagonal of H on the floating-base relaxation dqdd_b.
+        w_qdd_joint: diagonal of H on the joint relaxation dqdd_j.
+        w_du: diagonal of K on the force relaxation du (per N^2 / (N m)^2).
+        damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
+        limits: contact limits the relaxed input u + du must respect (eq. 13b).
+        eps_abs: ProxQP absolute tolerance; max_iter: its iteration limit (a 1 kHz loop cannot wait).
+        kd_foot_pitch: damping of a stance foot's pitch rate [1/s]: its contact task asks for the
+            angular acceleration -kd * omega_pitch instead of 0. A line foot that lands rotating on a
+            stone 4-10 cm long touches it at one edge; with a zero-acceleration contact task nothing
+            stops the rotation, the foot rolls over the edge and slides off (measured: 37/50 courses
+            of seeds 1000-1049 and 83/100 of seeds 2000-2099 without, 43/50 and 92/100 with 100;
+            30 and 300 gave 42/50 and 41/50). Only damping: a tilted stone's surface is unknown.
+    """
+
+    kp_pos: tuple[float, float, float] = (100.0, 100.0, 100.0)
+    kd_pos: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    kp_ori: tuple[float, float, float] = (150.0, 150.0, 100.0)
+    kd_ori: tuple[float, float, float] = (20.0, 20.0, 15.0)
+    w_qdd_base: float = 10.0
+    w_qdd_joint: float = 100.0
+    w_du: float = 0.01
+    damping: float = 1e-8
+    limits: ContactLimits = field(default_factory=ContactLimits)
+    eps_abs: float = 1e-6
+    max_iter: int = 200
+    kd_foot_pitch: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp_pos", "kd_pos", "kp_ori", "kd_ori"):
+            if len(getattr(self, name)) != 3 or min(getattr(self, name)) < 0.0:
+                raise ConfigError(f"WBC {name} needs 3 non-negative gains")
+        if min(self.w_qdd_base, self.w_qdd_joint, self.w_du) <= 0.0:
+            raise ConfigError("WBC weights must be > 0")
+        if self.kd_foot_pitch < 0.0:
+            raise ConfigError(f"WBC kd_foot_pitch must be >= 0, got {self.kd_foot_pitch}")
+
+    @property
+    def qp(self) -> QpSettings:
+        """The QP solver's settings."""
+        return QpSettings(eps_abs=self.eps_abs, max_iter=self.max_iter)
+
+
+@dataclass
+class WbcResult:
+    """One WBC update."""
+
+    tau: np.ndarray  # (10,) eq. 14 torques of every joint [N m]
+    u: np.ndarray  # (10,) relaxed input u + du
+    qdd_cmd: np.ndarray  # (16,) task-space command
+    dqdd: np.ndarray  # (16,)
+    ok: bool
+    status: str
+    solve_ms: float  # the QP set-up and solve [ms]
+    total_ms: float  # the whole update: dynamics terms, projections, QP [ms]

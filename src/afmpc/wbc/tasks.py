@@ -1,0 +1,236 @@
+"""WBC tasks (paper eq. 10-11): each gives its error, Jacobian, commanded acceleration and objective.
+
+A task is a set of rows x_t of the robot's motion with Jacobian J_t (xdot_t = J_t v). Its
+acceleration command is the ``a_t`` with which the generalized acceleration should satisfy
+J_t qdd = a_t, that is the desired task acceleration minus the bias Jdot_t v (eq. 10). The tasks are
+realized in priority order by :func:`afmpc.wbc.problem.prioritized_acceleration`.
+
+``error`` is measured from the task's reference (touchdown pose, swing pose, body target) as
+x_t(q) - x_ref, so that ``jacobian`` is its derivative along v (checked by finite differences with
+:func:`afmpc.testing.check_jacobian`). For the orientation rows this holds at zero error: the WBC
+uses the plain angular-velocity Jacobian (as the paper), which differs from the derivative of the
+rotation's logarithm by a factor I + O(|e|).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from afmpc.model import L_SELECT, RobotModel, rot_z
+from afmpc.types import BodyTarget
+
+NV = 16
+N_BASE = 6
+#: Row of a foot's 5 contact rows (linear x, y, z, angular about the yaw frame's y and z) that is the
+#: pitch rate (see :meth:`RobotModel.contact_jacobians`).
+ROW_PITCH = 3
+N_FOOT_ROWS = 5
+
+
+@dataclass(slots=True)
+class TickState:
+    """What the tasks and limits read of one control tick: the Pinocchio state and the robot's
+    dynamics terms for it (views of the model's data: valid until its next update).
+
+    Attributes:
+        robot: the model, updated for (q, v).
+        q, v: Pinocchio configuration (17,) and velocity (16,).
+        M, M_inv, h: mass matrix, its inverse and C v + g (eq. 10).
+        R, p: trunk rotation and CoM position (the floating base).
+        yaw: the trunk's yaw [rad], which orients the feet's moment axes.
+        Jc: contact Jacobians (2, 5, 16) of both feet (:meth:`RobotModel.contact_jacobians`).
+    """
+
+    robot: RobotModel
+    q: np.ndarray
+    v: np.ndarray
+    M: np.ndarray
+    M_inv: np.ndarray
+    h: np.ndarray
+    R: np.ndarray
+    p: np.ndarray
+    yaw: float
+    Jc: np.ndarray
+
+    @classmethod
+    def of(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> TickState:
+        """The state of a model already updated for (q, v) (:meth:`RobotModel.update`)."""
+        R, p = robot.trunk_pose()
+        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+        return cls(
+            robot=robot,
+            q=q,
+            v=v,
+            M=robot.mass_matrix(),
+            M_inv=robot.mass_matrix_inverse(),
+            h=robot.nonlinear_effects(),
+            R=R,
+            p=p,
+            yaw=yaw,
+            Jc=robot.contact_jacobians(yaw),
+        )
+
+
+class Task(ABC):
+    """One task of the WBC's prioritized stack."""
+
+    @abstractmethod
+    def error(self, s: TickState) -> np.ndarray:
+        """x_t(q) - x_ref."""
+
+    @abstractmethod
+    def jacobian(self, s: TickState) -> np.ndarray:
+        """J_t (m, 16): xdot_t = J_t v."""
+
+    @abstractmethod
+    def acceleration(self, s: TickState) -> np.ndarray:
+        """a_t (m,): the command J_t qdd = a_t (desired task acceleration minus Jdot_t v)."""
+
+    def objective(self, s: TickState) -> tuple[np.ndarray, np.ndarray]:
+        """(H, c) of 1/2 |J_t qdd - a_t|^2 = 1/2 qdd^T H qdd + c^T qdd + const: the least-squares form
+        of the task, which the prioritized projection drives to zero level by level."""
+        J = self.jacobian(s)
+        return J.T @ J, -J.T @ self.acceleration(s)
+
+
+@dataclass(frozen=True)
+class FootPose:
+    """A foot's position (3,) and rotation (3, 3) in the world, the reference of a foot task."""
+
+    p: np.ndarray
+    R: np.ndarray
+
+
+def foot_poses(robot: RobotModel) -> tuple[FootPose, FootPose]:
+    """Both feet's current poses (a model updated for the configuration)."""
+    p, R = robot.foot_positions(), robot.foot_rotations()
+    return FootPose(p[0], R[0]), FootPose(p[1], R[1])
+
+
+@dataclass(frozen=True)
+class FootTask(Task):
+    """The 5 contact rows of some feet: linear velocity (world) and the angular velocity about the
+    yaw frame's y and z axes, dual to the foot input u_n = [F, M_y, M_z] (so eq. 14's J_c).
+
+    Attributes:
+        feet: the feet (0 left, 1 right), in row order.
+        reference: the poses ``error`` is measured from, per foot (None: no error to report; the
+            acceleration command does not need it).
+    """
+
+    feet: tuple[int, ...]
+    reference: tuple[FootPose, ...] | None = None
+
+    def error(self, s: TickState) -> np.ndarray:
+        if self.reference is None:
+            raise ValueError(f"{type(self).__name__} has no reference pose to measure an error from")
+        p, R = s.robot.foot_positions(), s.robot.foot_rotations()
+        Lw = rot_z(s.yaw) @ L_SELECT
+        return np.concatenate(
+            [
+                np.concatenate([p[f] - ref.p, Lw.T @ pin.log3(R[f] @ ref.R.T)])
+                for f, ref in zip(self.feet, self.reference, strict=True)
+            ]
+        )
+
+    def jacobian(self, s: TickState) -> np.ndarray:
+        return s.Jc[list(self.feet)].reshape(-1, NV)
+
+
+@dataclass(frozen=True)
+class ContactTask(FootTask):
+    """The stance feet stay still (paper: J_c qdd = 0, Jdot_c neglected), but for their pitch rate,
+    damped with ``kd_pitch`` [1/s] (see :attr:`WbcConfig.kd_foot_pitch`)."""
+
+    kd_pitch: float = 0.0
+
+    def acceleration(self, s: TickState) -> np.ndarray:
+        a = np.zeros(N_FOOT_ROWS * len(self.feet))
+        if self.kd_pitch > 0.0:
+            a[ROW_PITCH::N_FOOT_ROWS] = -self.kd_pitch * (s.Jc[list(self.feet), ROW_PITCH] @ s.v)
+        return a
+
+
+@dataclass(frozen=True)
+class SwingFootTask(FootTask):
+    """The swing feet follow their planned 5-D accelerations ``acc`` (5 per foot, in ``feet``'s order;
+    Jdot neglected as for the contact task), so that eq. 14 anticipates the swinging legs' reaction
+    on the trunk."""
+
+    acc: np.ndarray | None = None
+
+    def acceleration(self, s: TickState) -> np.ndarray:
+        if self.acc is None:
+            raise ValueError("SwingFootTask needs its feet's accelerations")
+        return np.asarray(self.acc, float)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (numpy's general one costs more than the whole product here)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _pd(kp: np.ndarray, kd: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+    """Eq. 11's PD law on an error x - x_ref and its rate: -kp e - kd de."""
+    return -kp * e - kd * de
+
+
+@dataclass(frozen=True)
+class BodyPositionTask(Task):
+    """The trunk CoM p_c follows the target (eq. 11): pdd = a_ref + kp (p_ref - p) + kd (v_ref - pdot).
+
+    J v = R v_lin (the base velocity is in the trunk frame), and Jdot v = R (omega x v_lin).
+    """
+
+    target: BodyTarget
+    kp: np.ndarray
+    kd: np.ndarray
+
+    def error(self, s: TickState) -> np.ndarray:
+        return s.p - self.target.p
+
+    def jacobian(self, s: TickState) -> np.ndarray:
+        J = np.zeros((3, NV))
+        J[:, 0:3] = s.R
+        return J
+
+    def desired(self, R: np.ndarray, p: np.ndarray, v_lin: np.ndarray) -> np.ndarray:
+        """Eq. 11 for trunk rotation R, CoM p and world velocity v_lin."""
+        t = self.target
+        return _pd(self.kp, self.kd, p - t.p, v_lin - t.v) + t.a
+
+    def acceleration(self, s: TickState) -> np.ndarray:
+        v_lin_b, omega_b = s.v[0:3], s.v[3:6]
+        bias = s.R @ _cross(omega_b, v_lin_b)
+        return self.desired(s.R, s.p, s.R @ v_lin_b) - bias
+
+
+@dataclass(frozen=True)
+class BodyOrientationTask(Task):
+    """The trunk orientation follows the target's roll-pitch-yaw (eq. 11): omegadot = kp log(R_ref
+    R^T) + kd (omega_ref - omega), world frame. J v = R omega_body, Jdot v = 0."""
+
+    target: BodyTarget
+    kp: np.ndarray
+    kd: np.ndarray
+
+    def error(self, s: TickState) -> np.ndarray:
+        return pin.log3(s.R @ pin.rpy.rpyToMatrix(*self.target.rpy).T)
+
+    def jacobian(self, s: TickState) -> np.ndarray:
+        J = np.zeros((3, NV))
+        J[:, 3:6] = s.R
+        return J
+
+    def desired(self, R: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Eq. 11 for trunk rotation R and world angular velocity omega."""
+        # = log(R R_ref^T) as in ``error``; this form rounds as the WBC always did, bit for bit
+        e = -pin.log3(pin.rpy.rpyToMatrix(*self.target.rpy) @ R.T)
+        return _pd(self.kp, self.kd, e, omega - self.target.omega)
+
+    def acceleration(self, s: TickState) -> np.ndarray:
+        return self.desired(s.R, s.R @ s.v[3:6])
