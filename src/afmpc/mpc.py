@@ -5,7 +5,8 @@ A[i], B[i] is rebuilt from its own dt and predicted foot positions. The dynamics
 (x = S_x x_0 + S_u U), and eq. 9d (a swing foot exerts nothing) is applied by elimination: the
 decision variables are only the stance feet's inputs, 5 per stance foot and step (50 for a walking
 horizon of single supports, 100 standing). ``build`` makes the QP (tests inspect it), ``solve``
-solves it with ProxQP, warm-started while the number of variables stays the same.
+solves it with the shared :class:`afmpc.qp.QpSolver` (ProxQP), warm-started while the number of
+variables stays the same.
 """
 
 from __future__ import annotations
@@ -14,16 +15,14 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import proxsuite
 
 from afmpc.contact import ContactLimits, patch_cop_rows
 from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
 from afmpc.errors import ConfigError, SolverError
+from afmpc.qp import QpSettings, QpSolver
 
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
 DEFAULT_Q = (850.0, 600.0, 250.0, 300.0, 300.0, 350.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-_EPS_INFEASIBLE = 1e-9
-_WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 
 
 @dataclass(frozen=True)
@@ -161,7 +160,9 @@ class Mpc:
         self._row_lo, self._row_hi = self.config.limits.bounds()
         q_aug = np.concatenate([self.config.q_weights, np.zeros(NX_AUG - NX)])
         self._q_bar = np.tile(q_aug, self.config.horizon)
-        self._qp: proxsuite.proxqp.dense.QP | None = None
+        # One QP instance, warm-started while the number of variables stays the same; a new size
+        # starts cold and replaces it (max_instances=1), as the MPC always did.
+        self._solver = QpSolver(QpSettings(eps_abs=self.config.eps_abs, max_iter=self.config.max_iter), 1)
         self._last: MpcSolution | None = None
 
     def _pattern(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -230,44 +231,25 @@ class Mpc:
             return self._keep_last("non-finite state", 0.0, 0.0)
         prob = self.build(x0, horizon)
         t1 = time.perf_counter()
-        n, m = prob.H.shape[0], prob.C.shape[0]
+        n = prob.H.shape[0]
         if n == 0:
             raise ConfigError("MPC horizon has no stance foot at any step: nothing to control")
-        qp = self._qp
-        if qp is None or qp.model.dim != n:
-            qp = proxsuite.proxqp.dense.QP(n, 0, m)
-            qp.settings.eps_abs = self.config.eps_abs
-            qp.settings.eps_rel = 0.0
-            # The default infeasibility thresholds (1e-4) report these well-posed but badly
-            # conditioned QPs (R = 1e-6) as primal infeasible after a few iterations.
-            qp.settings.eps_primal_inf = _EPS_INFEASIBLE
-            qp.settings.eps_dual_inf = _EPS_INFEASIBLE
-            qp.settings.max_iter = self.config.max_iter
-            qp.settings.verbose = False
-            qp.init(prob.H, prob.g, None, None, prob.C, prob.l, prob.u)
-            self._qp = qp
-        else:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(H=prob.H, g=prob.g, C=prob.C, l=prob.l, u=prob.u)
-        qp.solve()
-        t2 = time.perf_counter()
-        status = qp.results.info.status
-        ok = status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        build_ms, solve_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
-        if ok:
-            U = prob.inputs(np.array(qp.results.x))
-            sol = MpcSolution(
+        sol = self._solver.solve(n, prob.H, prob.g, None, None, prob.C, prob.l, prob.u)
+        build_ms = 1e3 * (t1 - t0)
+        if sol.found:
+            U = prob.inputs(sol.x)
+            mpc_sol = MpcSolution(
                 U=U,
                 X=prob.predict(U.ravel()),
-                status=status.name,
+                status=sol.status,
                 ok=True,
                 build_ms=build_ms,
-                solve_ms=solve_ms,
-                iterations=int(qp.results.info.iter),
+                solve_ms=sol.solve_ms,
+                iterations=sol.iterations,
             )
-            self._last = sol
-            return sol
-        return self._keep_last(status.name, build_ms, solve_ms)
+            self._last = mpc_sol
+            return mpc_sol
+        return self._keep_last(sol.status, build_ms, sol.solve_ms)
 
     def _keep_last(self, status: str, build_ms: float, solve_ms: float) -> MpcSolution:
         """The last feasible plan shifted by one step, reported as not ok (status says why)."""
@@ -278,5 +260,5 @@ class Mpc:
         U = np.vstack([last.U[1:], last.U[-1:]])
         X = np.vstack([last.X[1:], last.X[-1:]])
         self._last = MpcSolution(U, X, last.status, True, last.build_ms, last.solve_ms, 0)
-        self._qp = None  # re-initialize next time rather than warm-start from a failed state
+        self._solver.reset()  # re-initialize next time rather than warm-start from a failed state
         return MpcSolution(U, X, status, False, build_ms, solve_ms, 0)
