@@ -21,9 +21,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import osqp
 import pytest
-from scipy import sparse
+from qp_reference import osqp_optimum
 
 from afmpc.contact import ContactLimits
 from afmpc.dynamics import (
@@ -46,16 +45,6 @@ K = 10
 N_INSTANCES = 20
 KINDS = ("walk", "stand", "mixed")
 TIGHT = MpcConfig(eps_abs=1e-9, max_iter=10_000)
-OSQP_SETTINGS = dict(
-    eps_abs=1e-9,
-    eps_rel=1e-9,
-    polishing=False,
-    sigma=1e-9,
-    delta=1e-10,
-    scaling=0,
-    max_iter=100_000,
-    verbose=False,
-)
 OBJ_RTOL = 1e-7  # measured <= 2e-9 (condensed) on these instances
 FORCE_ATOL_N = 1e-3  # measured <= 4.1e-4 N (ProxQP at 1e-9 vs the polished OSQP optimum)
 LIMIT_ATOL = 1e-6  # N for forces, N m / N (a CoP distance in m) for the line-foot moments
@@ -143,54 +132,6 @@ def _foot_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return A, lo, hi
 
 
-def _osqp(P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The exact optimum of 1/2 x^T P x + q^T x, lo <= A x <= hi: OSQP, then a certified KKT solve.
-
-    OSQP's own polish fails on a few of these degenerate problems (several limits of one foot
-    active at once), so the active set is taken from OSQP's duals and the KKT system solved here
-    (least squares: dependent active rows are fine); the result must be primal feasible, stationary
-    and have multipliers of the right sign, which makes it the optimum of this strictly convex QP.
-    """
-    lo = np.where(lo < -1e19, -np.inf, lo)
-    hi = np.where(hi > 1e19, np.inf, hi)
-    prob = osqp.OSQP()
-    prob.setup(
-        P=sparse.triu(sparse.csc_matrix(P), format="csc"),
-        q=q,
-        A=sparse.csc_matrix(A),
-        l=lo,
-        u=hi,
-        **OSQP_SETTINGS,
-    )
-    res = prob.solve(raise_error=False)
-    assert res.info.status == "solved", res.info.status
-    y = np.asarray(res.y)
-    scale = np.abs(y).max()
-    eq = lo == hi
-    upper = eq | (y > 1e-9 * scale)
-    lower = ~eq & (y < -1e-9 * scale)
-    n = P.shape[0]
-    for _ in range(5):  # add any limit the solve on a too small active set violates
-        act = upper | lower
-        Aa = A[act]
-        b = np.where(upper[act], hi[act], lo[act])
-        kkt = np.block([[P, Aa.T], [Aa, np.zeros((Aa.shape[0], Aa.shape[0]))]])
-        sol = np.linalg.lstsq(kkt, np.r_[-q, b], rcond=None)[0]
-        x, lam = sol[:n], sol[n:]
-        r = A @ x
-        over, under = (r > hi + 1e-9) & ~act, (r < lo - 1e-9) & ~act
-        if not (over.any() or under.any()):
-            break
-        upper |= over
-        lower |= under
-    assert np.all(r <= hi + 1e-8) and np.all(r >= lo - 1e-8), "KKT point infeasible"
-    assert np.abs(P @ x + q + Aa.T @ lam).max() <= 1e-8 * max(1.0, np.abs(q).max())
-    mult = np.zeros(A.shape[0])
-    mult[act] = lam
-    assert np.all(mult[upper & ~eq] >= -1e-6 * scale) and np.all(mult[lower] <= 1e-6 * scale)
-    return x
-
-
 def _ref_aug(horizon: Horizon, params: SrbParams) -> np.ndarray:
     return np.concatenate([horizon.x_ref, np.tile(params.gravity, (K, 1))], axis=1)
 
@@ -245,7 +186,7 @@ def _uncondensed(x0: np.ndarray, horizon: Horizon, cfg: MpcConfig) -> tuple[np.n
     q_diag = np.tile(np.r_[cfg.q_weights, np.zeros(NX_AUG - NX)], K)
     P = np.diag(2.0 * np.r_[q_diag, np.full(nus, cfg.r_weight)])
     q = np.r_[-2.0 * q_diag * _ref_aug(horizon, params).ravel(), np.zeros(nus)]
-    w = _osqp(P, q, np.vstack(rows), np.concatenate(lo), np.concatenate(hi))
+    w = osqp_optimum(P, q, np.vstack(rows), np.concatenate(lo), np.concatenate(hi))
     return w[:nxs].reshape(K, NX_AUG), w[nxs:].reshape(K, NU)
 
 
@@ -280,7 +221,7 @@ def deployed(instances):
 def test_qp_matches_osqp_on_the_same_data(tight, i: int) -> None:
     prob, sol = tight[i]
     z = sol.U.ravel()[prob.active]
-    z_ref = _osqp(prob.H, prob.g, prob.C, prob.l, prob.u)
+    z_ref = osqp_optimum(prob.H, prob.g, prob.C, prob.l, prob.u)
 
     def obj(v):
         return 0.5 * v @ prob.H @ v + prob.g @ v
