@@ -65,7 +65,9 @@ def osqp_optimum(P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi
         upper |= over
         lower |= under
     assert np.all(r <= hi + 1e-8) and np.all(r >= lo - 1e-8), "KKT point infeasible"
-    assert np.abs(P @ x + q + Aa.T @ lam).max() <= 1e-8 * max(1.0, np.abs(q).max())
+    # stationarity relative to the gradient's terms (the WBC's has g = 0 and |P x| up to 1e4)
+    Px = P @ x
+    assert np.abs(Px + q + Aa.T @ lam).max() <= 1e-8 * max(1.0, np.abs(q).max(), np.abs(Px).max())
     mult = np.zeros(A.shape[0])
     mult[act] = lam
     assert np.all(mult[upper & ~eq] >= -1e-6 * scale) and np.all(mult[lower] <= 1e-6 * scale)

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from qp_reference import osqp_optimum
 
 from afmpc.contact import ContactLimits
 from afmpc.controller import ControllerConfig, LocomotionController
@@ -17,6 +18,7 @@ from afmpc.dynamics import foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import GaitSchedule
 from afmpc.model import FOOT_SITES, L_SELECT, N_LEG, RobotModel, rot_z, rpy_from_matrix
+from afmpc.qp import QpSolver
 from afmpc.reference import HeightReference
 from afmpc.sim import Simulator
 from afmpc.terrain import Stone, Terrain
@@ -27,6 +29,7 @@ SEED = 4242
 PATTERNS = ((True, True), (True, False), (False, True))
 BASE_RESIDUAL_N = 1e-5  # eq. 13a; ProxQP eps_abs = 1e-6, measured <= 2.3e-8 with the default weights
 LIMIT_TOL = 1e-5  # torque [N m] and contact-limit [N] slack
+OSQP_TAU_ATOL = 1e-6  # [N m], [N]: ProxQP at eps_abs 1e-9 vs the certified OSQP optimum (measured 3.3e-8)
 
 
 def flat_terrain() -> Terrain:
@@ -61,13 +64,15 @@ class Terms:
 
     def stance_jacobian(self, stance: tuple[bool, bool]) -> tuple[np.ndarray, np.ndarray]:
         feet = [n for n in range(2) if stance[n]]
+        if not feet:  # a flight phase (a walk has a few ticks of it at late touchdowns)
+            return np.zeros((0, 16)), np.zeros(0, dtype=int)
         idx = np.concatenate([foot_input_index(n) for n in feet])
         return np.concatenate([self.Jc[n] for n in feet]), idx
 
 
 def _stance_joints(stance: tuple[bool, bool]) -> np.ndarray:
     """Indices into tau (10,) of the stance legs' joints."""
-    return np.concatenate([N_LEG * n + np.arange(N_LEG) for n in range(2) if stance[n]])
+    return np.array([N_LEG * n + k for n in range(2) if stance[n] for k in range(N_LEG)], dtype=int)
 
 
 def _static_u(terms: Terms) -> np.ndarray:
@@ -84,7 +89,8 @@ def _replay(robot: RobotModel, wbc: Wbc, call):
     return wbc.solve(*call)
 
 
-def _within_limits(u: np.ndarray, stance, lim: ContactLimits, tol: float) -> bool:
+def _within_limits(u: np.ndarray, stance, lim: ContactLimits, tol: float, cop=None) -> bool:
+    """Eq. 13b written from the limits' attributes; ``cop`` (2, 2): each foot's CoP range [m]."""
     ok = True
     for n in range(2):
         if not stance[n]:
@@ -92,9 +98,37 @@ def _within_limits(u: np.ndarray, stance, lim: ContactLimits, tol: float) -> boo
         fx, fy, fz, my, mz = u[foot_input_index(n)]
         ok &= lim.f_min_n - tol <= fz <= lim.f_max_n + tol
         ok &= abs(fx) <= lim.mu * fz + tol and abs(fy) <= lim.mu * fz + tol
-        ok &= -lim.cop_margin * lim.toe_m * fz - tol <= my <= lim.cop_margin * lim.heel_m * fz + tol
+        if cop is None:
+            ok &= -lim.cop_margin * lim.toe_m * fz - tol <= my <= lim.cop_margin * lim.heel_m * fz + tol
+        else:  # M_y = -d F_z with d in [d_min, d_max]
+            ok &= -cop[n][1] * fz - tol <= my <= -cop[n][0] * fz + tol
         ok &= abs(mz) <= lim.mu * lim.yaw_moment_arm_m * fz + tol
     return bool(ok)
+
+
+def _assert_eq13_eq14(robot, cfg: WbcConfig, res, call, terms: Terms) -> None:
+    """One WBC result against the equations, with terms computed apart from the WBC: eq. 13a (the
+    floating-base rows hold with the relaxed input), eq. 14 (the torques are the joint rows of
+    M (qdd_cmd + dqdd) + h - J_c^T (u + du)), eq. 13b-13c (limits), only stance inputs relaxed,
+    the contact task (and the swing task, when given) realized by qdd_cmd."""
+    _, v, contact, u = call[:4]
+    swing_acc = call[5] if len(call) > 5 else None
+    cop = call[6] if len(call) > 6 else None
+    stance = tuple(bool(c) for c in contact)
+    J, idx = terms.stance_jacobian(stance)
+    generalized = terms.M @ (res.qdd_cmd + res.dqdd) + terms.h - J.T @ res.u[idx]
+    assert np.abs(generalized[:6]).max() <= BASE_RESIDUAL_N  # eq. 13a
+    np.testing.assert_allclose(res.tau, generalized[6:], rtol=1e-12, atol=1e-10)  # eq. 14
+    joints = _stance_joints(stance)
+    assert np.all(np.abs(res.tau[joints]) <= robot.tau_max[joints] + LIMIT_TOL)  # eq. 13c
+    assert _within_limits(res.u, stance, cfg.limits, LIMIT_TOL, cop)  # eq. 13b
+    swing = np.setdiff1d(np.arange(10), idx)
+    np.testing.assert_array_equal(res.u[swing], u[swing])
+    a_contact = np.zeros(J.shape[0])
+    a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
+    assert np.abs(J @ res.qdd_cmd - a_contact).max(initial=0.0) <= 1e-6
+    for foot, acc in (swing_acc or {}).items():
+        assert np.abs(terms.Jc[foot] @ res.qdd_cmd - acc).max() <= 1e-6
 
 
 def _random_state(robot: RobotModel, rng: np.random.Generator, v_scale: float):
@@ -191,7 +225,7 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
         # realizes the task acceleration exactly.
         a_contact = np.zeros(J.shape[0])
         a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
-        assert np.abs(J @ res.qdd_cmd - a_contact).max() <= 1e-6
+        assert np.abs(J @ res.qdd_cmd - a_contact).max(initial=0.0) <= 1e-6
         v_lin, omega = terms.R @ v[0:3], terms.R @ v[3:6]
         acc_des = wbc.task_acceleration(terms.R, terms.p, v_lin, omega, target)
         Jb_qdd = np.r_[terms.R @ res.qdd_cmd[0:3], terms.R @ res.qdd_cmd[3:6]]
@@ -199,6 +233,82 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
         np.testing.assert_allclose(Jb_qdd + bias, acc_des, rtol=0, atol=1e-5)
     if heavy:
         assert binding >= 3, binding  # the torque limits really bind in this set
+
+
+def _with_swing_and_cop(robot, rng: np.random.Generator):
+    """The random cases with the controller's optional arguments: a planned acceleration for each
+    swinging foot and, every other case, a centre-of-pressure range per foot."""
+    for i, (q, v, stance, u, target, terms) in enumerate(_random_cases(robot, heavy=False)):
+        swing_acc = {n: rng.normal(size=5) * [2.0, 2.0, 2.0, 0.5, 0.5] for n in range(2) if not stance[n]}
+        cop = np.array([[-0.02, 0.03], [0.0, 0.05]]) if i % 2 else None
+        yield (q, v, np.array(stance), u, target, swing_acc or None, cop), terms
+
+
+def test_swing_task_and_cop_ranges_follow_eq13_eq14(robot) -> None:
+    cfg = WbcConfig()
+    wbc = Wbc(robot, cfg)
+    for call, terms in _with_swing_and_cop(robot, np.random.default_rng(SEED)):
+        res = _replay(robot, wbc, call)
+        assert res.ok, res.status
+        _assert_eq13_eq14(robot, cfg, res, call, terms)
+
+
+def test_built_qp_is_eq12_eq13_and_maps_back_to_eq14(robot) -> None:
+    """The QP that ``build`` returns, against the equations with independently computed terms:
+    H the relaxation weights, A z = b the floating-base rows of eq. 14, C's rows the contact limits
+    then the stance legs' torques; its solution (by the shared solver, residuals recomputed from
+    the data) gives the result ``solve`` returns."""
+    cfg = WbcConfig()
+    wbc = Wbc(robot, cfg)
+    solver = QpSolver(cfg.qp)
+    for call, terms in _with_swing_and_cop(robot, np.random.default_rng(SEED)):
+        q, v, contact, u = call[:4]
+        robot.update(q, v)
+        prob = wbc.build(*call)
+        stance = tuple(bool(c) for c in contact)
+        J, idx = terms.stance_jacobian(stance)
+        n = 16 + idx.size
+        w = np.r_[np.full(6, cfg.w_qdd_base), np.full(10, cfg.w_qdd_joint), np.full(idx.size, cfg.w_du)]
+        np.testing.assert_array_equal(prob.H, np.diag(2.0 * w))
+        np.testing.assert_array_equal(prob.g, np.zeros(n))
+        rhs = terms.M @ prob.qdd_cmd + terms.h - J.T @ u[idx]
+        np.testing.assert_allclose(prob.A, np.hstack([terms.M[:6], -J[:, :6].T]), atol=1e-9)
+        np.testing.assert_allclose(prob.b, -rhs[:6], atol=1e-9)
+        n_feet, joints = idx.size // 5, 6 + _stance_joints(stance)
+        assert prob.C.shape == (9 * n_feet + joints.size, n)
+        lim_rows = prob.C[: 9 * n_feet]
+        np.testing.assert_array_equal(lim_rows[:, :16], 0.0)
+        for k, foot in enumerate(f for f in range(2) if stance[f]):
+            rows = cfg.limits.rows(None if call[6] is None else tuple(call[6][foot]))
+            np.testing.assert_array_equal(lim_rows[9 * k : 9 * k + 9, 16 + 5 * k : 21 + 5 * k], rows)
+        tau_rows = prob.C[9 * n_feet :]
+        np.testing.assert_allclose(tau_rows, np.hstack([terms.M[joints], -J[:, joints].T]), atol=1e-9)
+        tau_max = robot.tau_max[joints - 6]
+        np.testing.assert_allclose(prob.u[9 * n_feet :], tau_max - rhs[joints], atol=1e-9)
+        np.testing.assert_allclose(prob.l[9 * n_feet :], -tau_max - rhs[joints], atol=1e-9)
+        sol = solver.solve(prob.key, prob.H, prob.g, prob.A, prob.b, prob.C, prob.l, prob.u)
+        assert sol.found and sol.primal_residual <= cfg.eps_abs and sol.dual_residual <= cfg.eps_abs
+        res = wbc.solve(*call)
+        np.testing.assert_allclose(prob.torques(sol.x), res.tau, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(prob.inputs(sol.x), res.u, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("heavy", [False, True])
+def test_wbc_qp_matches_osqp(robot, heavy: bool) -> None:
+    """The WBC's QP solved by ProxQP (eps_abs 1e-9) and by OSQP with a certified KKT step: the same
+    relaxation; heavy: the torque limits bind (w_du = 1e4, as in the eq. 14 test)."""
+    cfg = WbcConfig(eps_abs=1e-9, max_iter=10_000, w_du=1e4 if heavy else 0.01)
+    wbc = Wbc(robot, cfg)
+    for q, v, stance, u, target, _ in _random_cases(robot, heavy):
+        robot.update(q, v)
+        prob = wbc.build(q, v, np.array(stance), u, target)
+        res = wbc.solve(q, v, np.array(stance), u, target)
+        assert res.ok, res.status
+        z_ref = osqp_optimum(
+            prob.H, prob.g, np.vstack([prob.A, prob.C]), np.r_[prob.b, prob.l], np.r_[prob.b, prob.u]
+        )
+        np.testing.assert_allclose(res.tau, prob.torques(z_ref), rtol=0, atol=OSQP_TAU_ATOL)
+        np.testing.assert_allclose(res.u, prob.inputs(z_ref), rtol=0, atol=OSQP_TAU_ATOL)
 
 
 def test_task_acceleration_is_the_pd_law_of_eq11(robot) -> None:
@@ -250,9 +360,7 @@ def _standing_loop(robot: RobotModel, duration_s: float):
     sim = Simulator(flat_terrain(), robot)
     st = sim.state()
     robot.update(st.q_pin)
-    ref = HeightReference(
-        p0=st.x[3:6].copy(), feet=robot.foot_positions(), amplitude_m=0.0, start_s=0.0
-    )
+    ref = HeightReference(p0=st.x[3:6].copy(), feet=robot.foot_positions(), amplitude_m=0.0, start_s=0.0)
     ctl = LocomotionController(robot, GaitSchedule.standing(duration_s + 1.0), ref, ControllerConfig())
     states = [st]
     for _ in range(round(duration_s / sim.config.control_dt_s)):
@@ -356,7 +464,8 @@ WALK_DT_CYCLE_S = (0.03, 0.035, 0.025, 0.04)
 
 @pytest.fixture(scope="module")
 def walking_wbc_calls(robot):
-    """Every tick's WBC input of 3 s of flat walking at 1 m/s (step period changing every step)."""
+    """Every tick's WBC input (all arguments: state, stance, MPC input, target, swing accelerations,
+    centre-of-pressure ranges) of 3 s of flat walking at 1 m/s (step period changing every step)."""
     from afmpc.reference import SpeedProfile, VelocityReference
 
     terrain = Terrain(
@@ -375,7 +484,7 @@ def walking_wbc_calls(robot):
     solve = ctl.wbc.solve
 
     def recording(*args, **kwargs):
-        calls.append(tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args[:5]))
+        calls.append(tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args))
         return solve(*args, **kwargs)
 
     ctl.wbc.solve = recording
@@ -398,10 +507,9 @@ def test_walking_wbc_inputs_solve_with_a_qp_per_stance_pattern(robot, walking_wb
     every WBC update of the walk succeeds."""
     assert len(_stance_switches(walking_wbc_calls)) >= 15
     per_pattern: dict[tuple, Wbc] = {}
-    for q, v, contact, u, target in walking_wbc_calls:
-        wbc = per_pattern.setdefault(tuple(contact), Wbc(robot))
-        robot.update(q, v)
-        assert wbc.solve(q, v, contact, u, target).ok
+    for call in walking_wbc_calls:
+        wbc = per_pattern.setdefault(tuple(call[2]), Wbc(robot))
+        assert _replay(robot, wbc, call).ok
 
 
 @pytest.mark.slow
@@ -412,6 +520,18 @@ def test_walking_wbc_never_fails_at_stance_switches(robot, walking_wbc_calls) ->
     wbc = Wbc(robot)  # as in LocomotionController: one Wbc for the whole walk
     failed = [i for i, c in enumerate(walking_wbc_calls) if not _replay(robot, wbc, c).ok]
     assert failed == [], f"failed ticks {failed}, stance switches {_stance_switches(walking_wbc_calls)}"
+
+
+@pytest.mark.slow
+def test_walking_ticks_follow_eq13_eq14(robot, walking_wbc_calls) -> None:
+    """Every recorded tick of the walk (with the controller's CoP ranges), replayed through one Wbc,
+    against the equations with terms computed apart from the WBC."""
+    cfg = WbcConfig()
+    wbc = Wbc(robot, cfg)
+    for call in walking_wbc_calls:
+        res = _replay(robot, wbc, call)
+        assert res.ok, res.status
+        _assert_eq13_eq14(robot, cfg, res, call, Terms(robot, call[0], call[1]))
 
 
 def test_centre_of_pressure_ranges_bound_the_relaxed_moments(robot) -> None:
