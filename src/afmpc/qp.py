@@ -108,6 +108,16 @@ class QpSolution:
             grad += d.A.T @ self.y
         return float(np.max(np.abs(grad)))
 
+    @cached_property
+    def complementarity(self) -> float:
+        """Max |z_i| times the distance of row i to the bound its multiplier's sign acts on (0 at an
+        exact optimum). ProxQP stops on the primal and dual residuals alone (its duality-gap check
+        is off), so this can exceed them."""
+        d = self.data
+        Cx = d.C @ self.x
+        gap = np.where(self.z > 0.0, d.hi - Cx, Cx - d.lo)
+        return float(np.max(np.abs(self.z * gap), where=self.z != 0.0, initial=0.0))
+
 
 class QpSolver:
     """Warm-started ProxQP dense instances, one per caller-chosen key.
@@ -122,6 +132,11 @@ class QpSolver:
         self.settings = settings
         self.max_instances = max_instances
         self._qps: dict[Hashable, tuple[proxsuite.proxqp.dense.QP, tuple[int, int, int]]] = {}
+
+    @property
+    def keys(self) -> tuple[Hashable, ...]:
+        """The keys that have an instance to warm-start from, oldest first."""
+        return tuple(self._qps)
 
     def reset(self) -> None:
         """Forget every instance (the next solve of each key starts cold)."""
