@@ -167,9 +167,15 @@ class QpSolver:
         C: np.ndarray,
         lo: np.ndarray,
         hi: np.ndarray,
+        *,
+        same_cost: bool = False,
     ) -> QpSolution:
         """Solve with the instance of ``key``, warm-started from its previous result when it exists
-        and has the same dimensions; ``A``, ``b`` None: no equality rows."""
+        and has the same dimensions; ``A``, ``b`` None: no equality rows.
+
+        ``same_cost``: H and g equal those of the key's previous solve (the WBC's relaxation cost
+        is fixed per stance pattern), so a warm-started update does not re-send them to the solver.
+        """
         t0 = time.perf_counter()
         dims = (H.shape[0], 0 if A is None else A.shape[0], C.shape[0])
         entry = self._qps.get(key)
@@ -179,7 +185,10 @@ class QpSolver:
         else:
             qp = entry[0]
             qp.settings.initial_guess = _WARM_START
-            qp.update(H=H, g=g, A=A, b=b, C=C, l=lo, u=hi)
+            if same_cost:
+                qp.update(A=A, b=b, C=C, l=lo, u=hi)
+            else:
+                qp.update(H=H, g=g, A=A, b=b, C=C, l=lo, u=hi)
         qp.solve()
         solve_ms = 1e3 * (time.perf_counter() - t0)
         res = qp.results

@@ -158,7 +158,10 @@ class Wbc:
         """
         t_start = time.perf_counter()
         prob = self.build(q, v, contact, u, target, swing_acc, cop)
-        sol = self._solver.solve(prob.key, prob.H, prob.g, prob.A, prob.b, prob.C, prob.l, prob.u)
+        # H (per stance pattern) and g = 0 never change under a key (the key includes the pattern)
+        sol = self._solver.solve(
+            prob.key, prob.H, prob.g, prob.A, prob.b, prob.C, prob.l, prob.u, same_cost=True
+        )
         z = sol.x if sol.found else np.zeros(prob.terms.n)  # failure: the unrelaxed MPC input
         tau = prob.torques(z)
         u_out = prob.inputs(z)

@@ -56,7 +56,7 @@ class StanceTerms:
         cop: np.ndarray | None,
     ) -> StanceTerms:
         """The terms of a tick for the task-space command qdd_cmd."""
-        Jc = s.Jc[list(stance)].reshape(-1, NV)
+        Jc = s.feet_jacobian(stance)
         u_st = u_mpc[u_idx]
         rhs = s.M @ qdd_cmd + s.h - Jc.T @ u_st
         return cls(stance, u_idx, joints, Jc, u_mpc, u_st, rhs, cop, NV + u_idx.size)
@@ -106,13 +106,16 @@ class TorqueLimit(Limit):
 
     def __init__(self, tau_max: np.ndarray) -> None:
         self.tau_max = np.asarray(tau_max, float)  # (10,) [N m]
+        self._stance_tau_max: dict[tuple[int, ...], np.ndarray] = {}  # per stance pattern
 
     def inequalities(self, s: TickState, t: StanceTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         C = np.empty((t.joints.size, t.n))
         C[:, :NV] = s.M[t.joints]
         C[:, NV:] = -t.Jc[:, t.joints].T
         rhs_j = t.rhs[t.joints]
-        tau_max = self.tau_max[t.joints - N_BASE]
+        tau_max = self._stance_tau_max.get(t.stance)
+        if tau_max is None:
+            tau_max = self._stance_tau_max[t.stance] = self.tau_max[t.joints - N_BASE]
         return C, -tau_max - rhs_j, tau_max - rhs_j
 
 

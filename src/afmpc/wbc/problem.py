@@ -42,14 +42,14 @@ def prioritized_acceleration(levels: Sequence[Sequence[Task]], s: TickState, dam
 
     so a lower level never disturbs a higher one. An empty level is skipped.
     """
-    qdd = np.zeros(NV)
+    qdd = np.zeros(NV)  # no task at all: no command
     N: np.ndarray | None = None  # None: the identity (no level yet), spares the products with it
     stacked = [lvl for lvl in levels if lvl]
     for k, level in enumerate(stacked):
         J, a = _stack(level, s)
         JN = J if N is None else J @ N
         J_bar = dc_pinv(JN, s.M_inv, damping)
-        qdd = qdd + J_bar @ (a - J @ qdd)
+        qdd = J_bar @ a if k == 0 else qdd + J_bar @ (a - J @ qdd)  # the same for qdd = 0
         if k + 1 < len(stacked):  # the last level's null space is not needed
             N = (np.eye(NV) if N is None else N) - J_bar @ JN
     return qdd

@@ -15,7 +15,7 @@ rotation's logarithm by a factor I + O(|e|).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -55,6 +55,15 @@ class TickState:
     p: np.ndarray
     yaw: float
     Jc: np.ndarray
+    _feet_jacobians: dict[tuple[int, ...], np.ndarray] = field(default_factory=dict)
+
+    def feet_jacobian(self, feet: tuple[int, ...]) -> np.ndarray:
+        """The stacked contact rows (5 per foot, 16) of ``feet`` (cached: the contact task, its
+        command and the limits all read the stance feet's)."""
+        J = self._feet_jacobians.get(feet)
+        if J is None:
+            J = self._feet_jacobians[feet] = self.Jc[list(feet)].reshape(-1, NV)
+        return J
 
     @classmethod
     def of(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> TickState:
@@ -138,7 +147,7 @@ class FootTask(Task):
         )
 
     def jacobian(self, s: TickState) -> np.ndarray:
-        return s.Jc[list(self.feet)].reshape(-1, NV)
+        return s.feet_jacobian(self.feet)
 
 
 @dataclass(frozen=True)
@@ -151,7 +160,7 @@ class ContactTask(FootTask):
     def acceleration(self, s: TickState) -> np.ndarray:
         a = np.zeros(N_FOOT_ROWS * len(self.feet))
         if self.kd_pitch > 0.0:
-            a[ROW_PITCH::N_FOOT_ROWS] = -self.kd_pitch * (s.Jc[list(self.feet), ROW_PITCH] @ s.v)
+            a[ROW_PITCH::N_FOOT_ROWS] = -self.kd_pitch * (self.jacobian(s)[ROW_PITCH::N_FOOT_ROWS] @ s.v)
         return a
 
 
@@ -176,7 +185,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _pd(kp: np.ndarray, kd: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.ndarray:
     """Eq. 11's PD law on an error x - x_ref and its rate: -kp e - kd de."""
-    return -kp * e - kd * de
+    return -(kp * e + kd * de)
 
 
 @dataclass(frozen=True)
