@@ -545,8 +545,7 @@ def test_centre_of_pressure_ranges_bound_the_relaxed_moments(robot) -> None:
     for q, v, stance, u, target, _ in _random_cases(robot, heavy=False):
         robot.update(q, v)
         res = wbc.solve(q, v, np.array(stance), u, target, None, cop)
-        if not res.ok:
-            continue
+        assert res.ok, res.status  # every case is feasible: none may be skipped
         for n in range(2):
             if not stance[n]:
                 continue

@@ -120,14 +120,8 @@ class Wbc:
         return pattern
 
     def build(
-        self,
-        q: np.ndarray,
-        v: np.ndarray,
-        contact: np.ndarray,
-        u: np.ndarray,
-        target: BodyTarget,
-        swing_acc: dict[int, np.ndarray] | None = None,
-        cop: np.ndarray | None = None,
+        self, q: np.ndarray, v: np.ndarray, contact: np.ndarray, u: np.ndarray, target: BodyTarget,
+        swing_acc: dict[int, np.ndarray] | None = None, cop: np.ndarray | None = None
     ) -> WbcProblem:
         """The tick's QP (no solving), on a model updated for (q, v); arguments as :meth:`solve`."""
         s = TickState.of(self.robot, q, v)
@@ -138,14 +132,8 @@ class Wbc:
         return build_qp(s, terms, pattern.H, self.limits, qdd_cmd)
 
     def solve(
-        self,
-        q: np.ndarray,
-        v: np.ndarray,
-        contact: np.ndarray,
-        u: np.ndarray,
-        target: BodyTarget,
-        swing_acc: dict[int, np.ndarray] | None = None,
-        cop: np.ndarray | None = None,
+        self, q: np.ndarray, v: np.ndarray, contact: np.ndarray, u: np.ndarray, target: BodyTarget,
+        swing_acc: dict[int, np.ndarray] | None = None, cop: np.ndarray | None = None
     ) -> WbcResult:
         """Torques for Pinocchio state (q, v), stance flags (2,), MPC input u (10,), and target.
 
