@@ -87,9 +87,10 @@ def _concrete_subclasses(cls: type) -> set[type]:
 
 
 def test_every_task_class_is_checked(robot) -> None:
-    """Adding a task class without a Jacobian check fails here."""
-    checked = {type(t) for t in _tasks_at(robot, robot.standing_configuration(), np.random.default_rng(0))}
-    assert _concrete_subclasses(Task) == checked
+    """Adding a task class without a Jacobian check fails here. (Compared by name: a slotted
+    dataclass replaces its class, and the original lingers among the subclasses until collected.)"""
+    tasks = _tasks_at(robot, robot.standing_configuration(), np.random.default_rng(0))
+    assert {c.__qualname__ for c in _concrete_subclasses(Task)} == {type(t).__qualname__ for t in tasks}
 
 
 @pytest.mark.parametrize("k", range(5))

@@ -12,7 +12,6 @@ from __future__ import annotations
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 import proxsuite
@@ -52,7 +51,9 @@ class QpSettings:
             raise ConfigError(f"eps_infeasible must be > 0, got {self.eps_infeasible}")
 
 
-@dataclass(frozen=True)
+# The per-solve containers are plain slotted dataclasses: a frozen one costs ~3 us to create, which
+# the WBC would pay twice per 1 kHz tick.
+@dataclass(slots=True)
 class QpData:
     """The problem as solved: minimize 1/2 x^T H x + g^T x  s.t.  A x = b,  lo <= C x <= hi."""
 
@@ -65,10 +66,10 @@ class QpData:
     hi: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class QpSolution:
-    """One solve's outcome; its residuals are recomputed from the problem data when asked for
-    (a 1 kHz loop that does not read them does not pay for them).
+    """One solve's outcome; its residuals are recomputed from the problem data when read (a 1 kHz
+    loop that does not read them does not pay for them).
 
     Attributes:
         x: the solver's final iterate (n,) (the solution when ``found``).
@@ -89,7 +90,7 @@ class QpSolution:
     solve_ms: float
     data: QpData
 
-    @cached_property
+    @property
     def primal_residual(self) -> float:
         """Max violation of A x = b and lo <= C x <= hi (units of the rows)."""
         d = self.data
@@ -99,7 +100,7 @@ class QpSolution:
             primal = max(primal, float(np.max(np.abs(d.A @ self.x - d.b))))
         return primal
 
-    @cached_property
+    @property
     def dual_residual(self) -> float:
         """Max |H x + g + A^T y + C^T z| (stationarity of the Lagrangian)."""
         d = self.data
@@ -108,7 +109,7 @@ class QpSolution:
             grad += d.A.T @ self.y
         return float(np.max(np.abs(grad)))
 
-    @cached_property
+    @property
     def complementarity(self) -> float:
         """Max |z_i| times the distance of row i to the bound its multiplier's sign acts on (0 at an
         exact optimum). ProxQP stops on the primal and dual residuals alone (its duality-gap check

@@ -11,6 +11,7 @@ from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _posv
 
 from afmpc.wbc.limits import Limit, StanceTerms, floating_base_equality
 from afmpc.wbc.tasks import N_BASE, NV, Task, TickState
@@ -21,7 +22,10 @@ def dc_pinv(J: np.ndarray, M_inv: np.ndarray, damping: float) -> np.ndarray:
     JMi = J @ M_inv
     Lambda_inv = JMi @ J.T
     Lambda_inv.flat[:: Lambda_inv.shape[0] + 1] += damping
-    return np.linalg.solve(Lambda_inv, JMi).T
+    # J M^-1 J^T + damping I is symmetric positive definite: a Cholesky solve straight through
+    # LAPACK costs half of numpy's general solve (mostly its Python-side checks) on these 5-16 rows
+    _, X, info = _posv(Lambda_inv, JMi)
+    return X.T if info == 0 else np.linalg.solve(Lambda_inv, JMi).T
 
 
 def _stack(level: Sequence[Task], s: TickState) -> tuple[np.ndarray, np.ndarray]:
@@ -55,7 +59,7 @@ def prioritized_acceleration(levels: Sequence[Sequence[Task]], s: TickState, dam
     return qdd
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: a frozen dataclass costs ~4 us to create, at 1 kHz
 class WbcProblem:
     """One tick's QP over z = [dqdd (16), du (5 per stance foot)] (eq. 12-13):
 

@@ -85,7 +85,10 @@ class TickState:
 
 
 class Task(ABC):
-    """One task of the WBC's prioritized stack."""
+    """One task of the WBC's prioritized stack (built per tick with its reference: the task classes
+    are slotted, not frozen, dataclasses, which cost a tenth as much to create)."""
+
+    __slots__ = ()
 
     @abstractmethod
     def error(self, s: TickState) -> np.ndarray:
@@ -120,7 +123,7 @@ def foot_poses(robot: RobotModel) -> tuple[FootPose, FootPose]:
     return FootPose(p[0], R[0]), FootPose(p[1], R[1])
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class FootTask(Task):
     """The 5 contact rows of some feet: linear velocity (world) and the angular velocity about the
     yaw frame's y and z axes, dual to the foot input u_n = [F, M_y, M_z] (so eq. 14's J_c).
@@ -150,7 +153,7 @@ class FootTask(Task):
         return s.feet_jacobian(self.feet)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ContactTask(FootTask):
     """The stance feet stay still (paper: J_c qdd = 0, Jdot_c neglected), but for their pitch rate,
     damped with ``kd_pitch`` [1/s] (see :attr:`WbcConfig.kd_foot_pitch`)."""
@@ -164,7 +167,7 @@ class ContactTask(FootTask):
         return a
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SwingFootTask(FootTask):
     """The swing feet follow their planned 5-D accelerations ``acc`` (5 per foot, in ``feet``'s order;
     Jdot neglected as for the contact task), so that eq. 14 anticipates the swinging legs' reaction
@@ -188,7 +191,7 @@ def _pd(kp: np.ndarray, kd: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.nda
     return -(kp * e + kd * de)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class BodyPositionTask(Task):
     """The trunk CoM p_c follows the target (eq. 11): pdd = a_ref + kp (p_ref - p) + kd (v_ref - pdot).
 
@@ -218,7 +221,7 @@ class BodyPositionTask(Task):
         return self.desired(s.R, s.p, s.R @ v_lin_b) - bias
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class BodyOrientationTask(Task):
     """The trunk orientation follows the target's roll-pitch-yaw (eq. 11): omegadot = kp log(R_ref
     R^T) + kd (omega_ref - omega), world frame. J v = R omega_body, Jdot v = 0."""
