@@ -347,6 +347,8 @@ def test_solver_failure_falls_back_on_the_unrelaxed_input(robot) -> None:
         dict(kd_ori=(1.0, -1.0, 1.0)),
         dict(w_qdd_base=0.0),
         dict(w_du=-1.0),
+        dict(damping=0.0),
+        dict(eps_abs=0.0),
     ],
 )
 def test_bad_wbc_config_raises(kwargs) -> None:

@@ -14,6 +14,7 @@ import pytest
 from afmpc.testing import FD_ATOL, check_jacobian
 from afmpc.types import BodyTarget
 from afmpc.wbc import Wbc
+from afmpc.wbc.problem import dc_pinv
 from afmpc.wbc.tasks import (
     BodyOrientationTask,
     BodyPositionTask,
@@ -148,3 +149,21 @@ def test_tasks_realized_by_the_projection_have_zero_objective_gradient(robot) ->
             H, c = task.objective(s)
             grad = H @ prob.qdd_cmd + c
             assert np.abs(grad).max() <= 1e-6 * max(1.0, np.abs(c).max()), type(task).__name__
+
+
+def test_dc_pinv_is_the_dynamically_consistent_inverse() -> None:
+    """M^-1 J^T (J M^-1 J^T + damping I)^-1: a right inverse of J for a full-rank J, also for a
+    rank-deficient J (then through the damping), and the LU fallback when the Cholesky fails."""
+    rng = np.random.default_rng(SEED)
+    A = rng.normal(size=(16, 16))
+    M_inv = A @ A.T / 16 + np.eye(16)
+    J = rng.normal(size=(6, 16))
+    J_bar = dc_pinv(J, M_inv, 1e-8)
+    np.testing.assert_allclose(J @ J_bar, np.eye(6), atol=1e-7)
+    lam = J @ M_inv @ J.T
+    np.testing.assert_allclose(J_bar, M_inv @ J.T @ np.linalg.inv(lam + 1e-8 * np.eye(6)), atol=1e-10)
+    J2 = np.vstack([J, J[:1]])  # two equal rows: singular without the damping
+    assert np.all(np.isfinite(dc_pinv(J2, M_inv, 1e-8)))
+    shift = -np.linalg.eigvalsh(lam)[0] - 0.5  # makes J M^-1 J^T + shift I indefinite, invertible
+    expected = np.linalg.solve(lam + shift * np.eye(6), J @ M_inv).T
+    np.testing.assert_allclose(dc_pinv(J, M_inv, shift), expected, atol=1e-10)

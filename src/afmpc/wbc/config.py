@@ -51,6 +51,9 @@ class WbcConfig:
                 raise ConfigError(f"WBC {name} needs 3 non-negative gains")
         if min(self.w_qdd_base, self.w_qdd_joint, self.w_du) <= 0.0:
             raise ConfigError("WBC weights must be > 0")
+        _ = self.qp  # the solver settings check eps_abs and max_iter now, not at the first tick
+        if not self.damping > 0.0:  # it keeps J M^-1 J^T + damping I positive definite
+            raise ConfigError(f"WBC damping must be > 0, got {self.damping}")
         if self.kd_foot_pitch < 0.0:
             raise ConfigError(f"WBC kd_foot_pitch must be >= 0, got {self.kd_foot_pitch}")
 
