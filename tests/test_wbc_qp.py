@@ -86,3 +86,16 @@ def test_wbc_qp_matches_osqp(robot, heavy: bool) -> None:
         )
         np.testing.assert_allclose(res.tau, prob.torques(z_ref), rtol=0, atol=OSQP_TAU_ATOL)
         np.testing.assert_allclose(res.u, prob.inputs(z_ref), rtol=0, atol=OSQP_TAU_ATOL)
+
+
+def test_a_built_problem_survives_the_next_update(robot) -> None:
+    """The problem keeps its own data: updating the model for another state does not change what
+    it maps a solution to."""
+    (call_a, _), (call_b, _) = list(with_swing_and_cop(robot, np.random.default_rng(SEED)))[:2]
+    wbc = Wbc(robot)
+    robot.update(call_a[0], call_a[1])
+    prob = wbc.build(*call_a)
+    z = np.linspace(-1.0, 1.0, prob.H.shape[0])
+    before = prob.torques(z)
+    robot.update(call_b[0], call_b[1])
+    np.testing.assert_array_equal(prob.torques(z), before)

@@ -71,7 +71,8 @@ class WbcProblem:
         key: the QP's pattern (stance feet and dimensions): the solver warm-starts per key.
         qdd_cmd: the task-space command (16,).
         terms: the stance feet and eq. 14 at zero relaxation.
-        M: the mass matrix (16, 16) of the tick.
+        M: the mass matrix (16, 16) of the tick (a copy: the model's is overwritten by its next
+            update, and a problem may be inspected later).
     """
 
     H: np.ndarray
@@ -118,5 +119,15 @@ def build_qp(
     hi = np.concatenate([r[2] for r in rows])
     key = (terms.stance, (terms.n, N_BASE, C.shape[0]))
     return WbcProblem(
-        H=H, g=np.zeros(terms.n), A=A, b=b, C=C, l=lo, u=hi, key=key, qdd_cmd=qdd_cmd, terms=terms, M=s.M
+        H=H,
+        g=np.zeros(terms.n),
+        A=A,
+        b=b,
+        C=C,
+        l=lo,
+        u=hi,
+        key=key,
+        qdd_cmd=qdd_cmd,
+        terms=terms,
+        M=s.M.copy(),
     )
