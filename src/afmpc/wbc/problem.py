@@ -118,16 +118,5 @@ def build_qp(
     lo = np.concatenate([r[1] for r in rows])
     hi = np.concatenate([r[2] for r in rows])
     key = (terms.stance, (terms.n, N_BASE, C.shape[0]))
-    return WbcProblem(
-        H=H,
-        g=np.zeros(terms.n),
-        A=A,
-        b=b,
-        C=C,
-        l=lo,
-        u=hi,
-        key=key,
-        qdd_cmd=qdd_cmd,
-        terms=terms,
-        M=s.M.copy(),
-    )
+    g = np.zeros(terms.n)
+    return WbcProblem(H, g, A, b, C, lo, hi, key=key, qdd_cmd=qdd_cmd, terms=terms, M=s.M.copy())
