@@ -6,7 +6,7 @@ settle + 1 s ramp + 0.5 s), its error against the command, the MPC / WBC update 
 real-time factor, each run in its own process one after the other.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_walking.py [--speeds 0.5 1.0 1.5]
-        [--duration 10] [--dt 0.03] [--out out]
+        [--duration 10] [--dt S] [--out out]
 
 Writes ``OUT/bench_walking.json`` and prints a Markdown table.
 """
@@ -24,7 +24,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
-def _walk(speed: float, duration: float, dt: float) -> dict:
+def _walk(speed: float, duration: float, dt: float | None) -> dict:
     from afmpc.episode import WalkOptions, run_walk
 
     result, _ = run_walk(None, WalkOptions(mode="fixed", speed_mps=speed, duration_s=duration,
@@ -36,9 +36,10 @@ def _walk(speed: float, duration: float, dt: float) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5], help="commands [m/s]")
+    p.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0, 2.5], help="commands [m/s]")
     p.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
-    p.add_argument("--dt", type=float, default=0.03, help="MPC sampling time [s]")
+    p.add_argument("--dt", type=float, default=None,
+                   help="MPC sampling time [s] (default: the fixed mode's, 0.225 m steps at the speed)")
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     args = p.parse_args()
     rows = []

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from afmpc.cli import main
+from afmpc.reference import step_dt_for_speed
 
 SPEED_MPS = 1.0
 DURATION_S = 2.0  # settle 0.2 s + ramp 1 s, then ~0.8 s at speed
@@ -35,7 +36,8 @@ def test_walk_flat_walks_forward_at_the_command(tmp_path, capsys) -> None:
     assert 1.0 < summary["distance_m"] < 1.6
     assert abs(summary["avg_speed_mps"] - SPEED_MPS) < 0.25
     assert summary["steps"] >= 8 and summary["missed_footholds"] == 0
-    assert summary["mpc_rate_hz"]["min"] == pytest.approx(1 / 0.03)  # the fixed mode's dt
+    # the fixed mode's dt: 0.225 m steps at the command, 0.045 s at 1 m/s
+    assert summary["mpc_rate_hz"]["min"] == pytest.approx(1 / step_dt_for_speed(SPEED_MPS))
     assert summary["mpc_solve_ms"]["median"] > 0 and summary["wbc_solve_ms"]["median"] > 0
     assert {"t", "foot", "x", "y", "z", "stone", "on_stone"} <= set(summary["touchdowns"][0])
     for name in ("walk.png", "velocity.png"):

@@ -18,7 +18,7 @@ from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
-from afmpc.swing import SwingConfig, swing_force, swing_trajectory
+from afmpc.swing import SwingConfig, swing_force, swing_trajectory, vertical_fraction_for
 from afmpc.types import BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
@@ -140,6 +140,7 @@ class LocomotionController:
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
+        self._swing_vf: dict[tuple[int, int], float] = {}  # vertical-only share of each swing
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self.mpc_failures = 0
@@ -276,6 +277,7 @@ class LocomotionController:
             key = (phase.step_index, foot)
             if stance[foot]:
                 self._liftoff.pop(key, None)
+                self._swing_vf.pop(key, None)
                 continue
             p0 = self._liftoff.setdefault(key, p_feet[foot].copy())
             # A scheduled stance foot still in the air is late: it aims where its swing should have
@@ -297,8 +299,14 @@ class LocomotionController:
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
                 sw = cfg.swing
+                vf = sw.vertical_fraction
+                if sw.accel_max_mps2 is not None:
+                    dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
+                    vf = self._swing_vf.setdefault(
+                        key, vertical_fraction_for(dist, T, vf, sw.accel_max_mps2, sw.quintic)
+                    )
                 out[foot] = swing_trajectory(
-                    p0, p1, T, phase.phase, sw.apex_m, sw.vertical_fraction,
+                    p0, p1, T, phase.phase, sw.apex_m, vf,
                     sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,
                 )
         return out

@@ -249,7 +249,7 @@ def summarize_walk(terrain: Terrain, ep: Episode, options: WalkOptions, flat: bo
     stepping = [td.stone for td in tds if td.on_stone and 0 < td.stone < n_stones - 1]
     reached_goal_td = [td for td in tds if td.on_stone and td.stone == n_stones - 1]
     if flat:
-        t0 = options.settle_s + options.ramp_s + 0.5
+        t0 = options.settle_s + options.ramp_duration_s(flat) + 0.5
         sel = t >= t0
         avg = float(np.mean(x[sel, 9])) if sel.sum() > 100 else float("nan")
         speed_window = [t0, float(t[-1])]

@@ -28,12 +28,20 @@ from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel
 from afmpc.mpc import MpcConfig
 from afmpc.plan import Plan
-from afmpc.reference import HeightReference, SpeedProfile, VelocityReference
+from afmpc.reference import (
+    HeightReference,
+    SpeedProfile,
+    VelocityReference,
+    ramp_for_speed,
+    step_dt_for_speed,
+)
 from afmpc.terrain import Stone, Terrain
 from afmpc.tracking import PlanReference, plan_schedule
 from afmpc.types import RobotState
 
 MODES = ("fixed", "manual", "optimized")
+#: Speed-up ramp of the policy modes on a course [s] (see WalkOptions.ramp_s).
+COURSE_RAMP_S = 1.0
 
 
 def controller_config(
@@ -55,11 +63,19 @@ class WalkOptions:
         mode: "fixed", "manual" or "optimized".
         speed_mps: commanded forward speed [m/s].
         duration_s: simulated time limit [s]; None: until success or ``max_duration_s``.
-        fixed_dt_s: sampling time of the fixed mode and of the run-up in the manual mode [s].
+        fixed_dt_s: sampling time of the fixed mode and of the run-up in the manual mode [s];
+            None: from the speed, :func:`afmpc.reference.step_dt_for_speed` (0.225 m steps).
         settle_s: double stance before the first step (fixed and manual modes) [s].
         plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
             measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
-        ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s].
+        ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s]; None: on
+            flat ground as fast as the footholds can follow, :func:`afmpc.reference.ramp_for_speed`
+            (1 m/s^2, with the acceleration fed forward into the footholds), on a course
+            ``COURSE_RAMP_S`` (and no feedforward): on the 1.2 m run-up of seeds 2000-2004 at
+            1.5 m/s the 1.5 s ramp cut the fixed mode's stones from 28/37 to 6/37 and the manual
+            mode's from 37/37 to 25/37, the feedforward with a 1 s ramp to 9/37 and 24/37. A run-up
+            that follows from the platform's length is the planner's job (issue 11, item 1); until
+            the policy modes have one, they keep the ramp they were measured with on courses.
         max_duration_s: hard cap on the simulated time [s].
         controller: controller settings (MPC, WBC, swing).
     """
@@ -67,10 +83,10 @@ class WalkOptions:
     mode: str = "optimized"
     speed_mps: float = 1.5
     duration_s: float | None = None
-    fixed_dt_s: float = 0.03
+    fixed_dt_s: float | None = None
     settle_s: float = 0.2
     plan_settle_s: float = 0.0
-    ramp_s: float = 1.0
+    ramp_s: float | None = None
     max_duration_s: float = 30.0
     controller: ControllerConfig = field(default_factory=ControllerConfig)
 
@@ -79,10 +95,18 @@ class WalkOptions:
             raise ConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
         if not 0.1 <= self.speed_mps <= 2.5:
             raise ConfigError(f"speed must be in [0.1, 2.5] m/s, got {self.speed_mps}")
+        if self.fixed_dt_s is None:
+            object.__setattr__(self, "fixed_dt_s", step_dt_for_speed(self.speed_mps))
         if not DT_MIN_S <= self.fixed_dt_s <= DT_MAX_S:
             raise ConfigError(f"fixed dt must be in [{DT_MIN_S}, {DT_MAX_S}] s, got {self.fixed_dt_s}")
         if self.duration_s is not None and not 0.0 < self.duration_s <= 600.0:
             raise ConfigError(f"duration must be in (0, 600] s, got {self.duration_s}")
+
+    def ramp_duration_s(self, flat: bool) -> float:
+        """The speed-up ramp [s] on flat ground or on a course (see ``ramp_s``)."""
+        if self.ramp_s is not None:
+            return self.ramp_s
+        return ramp_for_speed(self.speed_mps) if flat else COURSE_RAMP_S
 
     @property
     def time_limit_s(self) -> float:
@@ -200,23 +224,27 @@ def policy_controller(
     options: WalkOptions,
     course: Terrain,
     step_dt_s: Sequence[float] | None = None,
+    flat: bool = False,
 ) -> LocomotionController:
     """The fixed and manual modes' loop: a speed command (ramped up after a settle phase) and the
     inverted-pendulum foothold policy with the swing config's feedback gain.
 
-    ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout).
+    ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout);
+    ``flat``: flat ground (the ramp and its feedforward, see :class:`WalkOptions`).
     """
     if step_dt_s is None:
         n_steps = int(options.time_limit_s / (KNOTS_PER_STEP * DT_MIN_S)) + 10
         step_dt_s = [options.fixed_dt_s] * n_steps
     schedule = GaitSchedule.walking(step_dt_s, settle_s=options.settle_s, settle_dt_s=options.fixed_dt_s)
-    profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=options.ramp_s)
+    ramp_s = options.ramp_duration_s(flat)
+    profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=ramp_s)
     ref = VelocityReference(
         robot,
         profile,
         state.x[3:6],
         feedback_gain_s=options.controller.swing.feedback_gain_s,
         ground_height=nominal_height(course),
+        accel_feedforward=flat,
     )
     return LocomotionController(robot, schedule, ref, options.controller)
 
@@ -245,7 +273,7 @@ def walk_controller(
         if plan is None:
             raise ConfigError("the optimized mode needs a plan")
         return WalkSetup(plan_controller(robot, plan, options))
-    ctl = policy_controller(robot, state, options, course)
+    ctl = policy_controller(robot, state, options, course, flat=flat)
     on_tick = None
     if options.mode == "manual" and not flat:
         on_tick = ManualPeriods(course, options.speed_mps, options.fixed_dt_s)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, ContactLimits
+from afmpc.dynamics import GRAVITY
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel, rot_z
 from afmpc.swing import foothold
@@ -104,6 +106,41 @@ class HeightReference(Reference):
         return self.feet[foot]
 
 
+GRAVITY_MPS2 = float(-GRAVITY[2])
+#: Standing CoM height of the robot (robot.md) [m]: the pendulum length of the speed-up ramp.
+NOMINAL_COM_HEIGHT_M = 0.55
+#: Step length of the policy modes' gait [m]: 1.5 m/s with dt = 0.03 s, the operating point the
+#: stepping-stone modes were validated at. Flat walking at 2.5 m/s needs dt <= 0.02 s (0.25 m
+#: steps; 0.375 m steps with dt = 0.03 s fell at 3.4 s); at 2.0 m/s 0.3 m steps still walk.
+STEP_LENGTH_M = 0.225
+
+
+def step_dt_for_speed(speed_mps: float, step_length_m: float = STEP_LENGTH_M) -> float:
+    """MPC sampling time of a gait walking ``speed_mps`` with steps of ``step_length_m``:
+    dt = L / (5 v), clipped to the adaptive-frequency bounds [DT_MIN_S, DT_MAX_S] (eq. 6h)."""
+    return float(np.clip(step_length_m / (KNOTS_PER_STEP * speed_mps), DT_MIN_S, DT_MAX_S))
+
+
+def max_ramp_acceleration(
+    com_height_m: float = NOMINAL_COM_HEIGHT_M, limits: ContactLimits | None = None
+) -> float:
+    """Largest speed-up the footholds may be asked for [m/s^2]: omega^2 toe cop_margin.
+
+    A linear inverted pendulum accelerates at a = omega^2 (x - p), so the footholds of a ramp land
+    a / omega^2 behind the neutral point (VelocityReference's acceleration feedforward). When the
+    ramp ends, the last of them is still that far back, and the MPC can only cancel it by moving the
+    centre of pressure forward within the stance foot, at most toe_m * cop_margin (5.6 cm): hence
+    a <= g / h * toe_m * cop_margin = 1.0 m/s^2 for h = 0.55 m.
+    """
+    limits = limits if limits is not None else ContactLimits()
+    return GRAVITY_MPS2 / com_height_m * limits.toe_m * limits.cop_margin
+
+
+def ramp_for_speed(speed_mps: float, com_height_m: float = NOMINAL_COM_HEIGHT_M) -> float:
+    """Duration of the speed-up ramp from standstill to ``speed_mps`` [s]: v / a_max."""
+    return float(speed_mps / max_ramp_acceleration(com_height_m))
+
+
 @dataclass(frozen=True)
 class SpeedProfile:
     """Forward speed command: 0 until ``start_s``, linear ramp over ``ramp_s``, then ``speed_mps``."""
@@ -132,7 +169,11 @@ class VelocityReference(Reference):
     """Walking at a commanded speed along +x at constant height, footholds from the policy.
 
     The position reference integrates the speed command but is kept within ``max_lead_m`` of the
-    robot, so a robot that falls behind is not yanked forward. Foot heights come from
+    robot, so a robot that falls behind is not yanked forward. With ``accel_feedforward`` the
+    footholds also carry the command's acceleration (the pendulum's a / omega^2): with velocity
+    feedback alone (gain k) the speed lags a ramp of acceleration a by a / (k omega^2), 0.56 s
+    behind it with k = 0.1 s, and the robot hit the 0.1 m lead limit in every ramp to >= 1 m/s,
+    then ran with the MPC pushing against a position error it could not remove. Foot heights come from
     ``ground_height`` (the nominal map: the robot does not know the true stone tops).
     """
 
@@ -144,12 +185,14 @@ class VelocityReference(Reference):
         feedback_gain_s: float,
         ground_height: Callable[[float], float] = lambda x: 0.0,
         max_lead_m: float = 0.10,
+        accel_feedforward: bool = False,
     ) -> None:
         self.profile = profile
         self.p0 = np.asarray(p0, float).copy()
         self.ground_height = ground_height
         self.feedback_gain_s = feedback_gain_s
         self.max_lead_m = max_lead_m
+        self.accel_feedforward = accel_feedforward
         q = robot.standing_configuration()
         robot.update(q)
         hips = robot.hip_positions()
@@ -189,14 +232,21 @@ class VelocityReference(Reference):
         yaw = state.x[2]
         offset = rot_z(yaw) @ self._hip_offset[foot]
         v_des = np.array([float(self.profile.speed(t_td)), 0.0])
+        ff = np.zeros(2)
+        if self.accel_feedforward:
+            # LIP: xdd = omega^2 (x - p): to follow the command's mean acceleration over the next
+            # stance the foot lands a_des / omega^2 behind the neutral point.
+            a_des = float(self.profile.speed(t_td + t_stance) - self.profile.speed(t_td)) / t_stance
+            omega2 = GRAVITY_MPS2 / max(self.p0[2] - self.ground_height(float(self.p0[0])), 0.2)
+            ff[0] = -a_des / omega2
         if step_index <= phase.step_index:
             # The current swing: hip where it will be at touchdown, at the measured speed.
             remaining = max(t_td - state.t, 0.0)
             v = state.x[9:11]
             p_hip = state.x[3:5] + offset[:2] + v * remaining
-            xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s)
+            xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s) + ff
         else:
             # Later steps (MPC prediction): the reference body at that touchdown.
             p = self._p_ref(np.array([t_td]), state)[0]
-            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s)
+            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s) + ff
         return np.array([xy[0], xy[1], self.ground_height(xy[0])])

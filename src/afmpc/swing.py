@@ -72,6 +72,17 @@ class SwingConfig:
             remaining off-top touchdowns). 0.02: 99, 95 and 97 successes on the 100 courses of
             seeds 2000-2099, 3000-3099 and 4000-4099 (0: 98, 95, 95; 0.04: 95, 96 on the first
             two) -- a small gain, within the spread of these runs, for a rule that costs nothing.
+        accel_max_mps2: peak horizontal acceleration a swing may ask of its foot [m/s^2] (None: no
+            bound): a swing's vertical-only share shrinks below ``vertical_fraction`` when its
+            horizontal segment, D over (1 - 2 f) T, would peak higher (``vertical_fraction_for``).
+            The thigh's 50 N m give the foot 719 m/s^2 at the standing posture (trunk held, no
+            gravity: min over the leg's joints of tau_max / |M_leg J^+ e_x|, foot kept level);
+            500 keeps 30 % of it for the PD's feedback,
+            gravity and Coriolis, as cop_margin does for the foot. The default swing asks 480 at
+            1.5 m/s with 0.15 s steps (unchanged), 1200 at 2.5 m/s with 0.1 s steps: there the
+            thigh saturated (4 % of the time), the trunk pitched 25 deg forward and the robot ran
+            4.6 % slow; bounded, -0.2 %. Optimized mode, seeds 2000-2009: 9/10 -> 10/10;
+            3000-3009: 10/10 -> 10/10.
     """
 
     apex_m: float = 0.06
@@ -88,6 +99,7 @@ class SwingConfig:
     clear_z_m: float = 0.05
     hip_yaw_torque_max_nm: float | None = 3.0
     liftoff_back_m: float = 0.02
+    accel_max_mps2: float | None = 500.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.apex_m <= 0.3:
@@ -127,6 +139,26 @@ def foothold(
         + 0.5 * (t_stance_s + t_prev) * v / 2.0
         + feedback_gain_s * (v - np.asarray(v_des)[:2])
     )
+
+
+#: Peak |second derivative| of the unit smootherstep (quintic) and smoothstep (cubic) segments.
+_PEAK_ACC = {True: 10.0 / np.sqrt(3.0), False: 6.0}
+#: Smallest vertical-only share a swing keeps (liftoff_back_m moves the foot back in it).
+MIN_VERTICAL_FRACTION = 0.05
+
+
+def vertical_fraction_for(
+    distance_m: float,
+    duration_s: float,
+    vertical_fraction: float,
+    accel_max_mps2: float,
+    quintic: bool = True,
+) -> float:
+    """The largest vertical-only share <= ``vertical_fraction`` at which the horizontal segment of a
+    swing over ``distance_m`` in ``duration_s`` peaks at no more than ``accel_max_mps2``:
+    peak = c D / ((1 - 2 f) T)^2 with c = 5.77 (quintic) or 6 (cubic)."""
+    h = np.sqrt(_PEAK_ACC[quintic] * max(distance_m, 0.0) / accel_max_mps2) / max(duration_s, 1e-6)
+    return float(np.clip(0.5 * (1.0 - h), MIN_VERTICAL_FRACTION, vertical_fraction))
 
 
 def _cubic(s: float) -> tuple[float, float, float]:

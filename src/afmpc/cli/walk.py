@@ -40,8 +40,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=bounded_float(0.1, 600.0, "--duration"), default=None, metavar="S",
                    help="simulated time limit in s (default: 10 on flat ground; on a course until the "
                         "robot crosses it or falls, at most 30)")
-    p.add_argument("--fixed-dt", type=bounded_float(0.02, 0.05, "--fixed-dt"), default=0.03, metavar="S",
-                   help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: 0.03)")
+    p.add_argument("--fixed-dt", type=bounded_float(0.02, 0.05, "--fixed-dt"), default=None, metavar="S",
+                   help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: "
+                        "0.225 m steps, dt = 0.225 / (5 speed) within [0.02, 0.05])")
     p.add_argument("--plan", type=Path, metavar="PLAN.npz",
                    help="optimized mode: track this plan (from 'afmpc plan') instead of solving one")
     add_controller_options(p)
