@@ -36,7 +36,8 @@ def _walk(speed: float, duration: float, dt: float | None) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0, 2.5], help="commands [m/s]")
+    p.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0, 2.5],
+                   help="commands [m/s]")
     p.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
     p.add_argument("--dt", type=float, default=None,
                    help="MPC sampling time [s] (default: the fixed mode's, 0.225 m steps at the speed)")
