@@ -40,7 +40,7 @@ def main() -> None:
     course = build_course()
     course.save(args.out / "course.json")
     plan = afmpc.plan_trajectory(course, afmpc.TrajOptOptions(speed_mps=1.2))
-    periods = plan.knots_per_step * plan.step_dt
+    periods = plan.step_periods
     print(f"plan: {plan.report.status} in {plan.report.solve_time_s:.2f} s, "
           f"{len(periods)} steps of {periods.min():.3f}-{periods.max():.3f} s")
 

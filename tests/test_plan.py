@@ -6,6 +6,7 @@ Uses a small hand-made plan (two steps, two different periods), so no solver run
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -46,7 +47,25 @@ def plan() -> Plan:
         gravity=np.array([0.0, 0.0, -9.81]),
         speed_mps=1.5,
         terrain_json=json.dumps(generate_course(0, 1).to_dict()),
-        report=SolverReport("ipopt", "Solve_Succeeded", True, 12, 0.25, 1.2, 3e-9, 4.5),
+        report=SolverReport("ipopt", "Solve_Succeeded", True, 12, 0.25, 1.2, 3e-9, 4.5, 1.4, 0),
+    )
+
+
+@pytest.fixture
+def slow_plan(plan) -> Plan:
+    """The fixture's plan with 5 and 12 knots in its two steps (a 0.54 s second step)."""
+    knots = np.array([5, 12])
+    dt = np.repeat(plan.step_dt, knots)
+    N = dt.size
+    contact = np.zeros((N + 1, 2), dtype=np.int8)
+    contact[:5, 0] = 1
+    contact[5:N, 1] = 1
+    contact[N, 0] = 1
+    rng = np.random.default_rng(1)
+    return replace(
+        plan, t=np.r_[0.0, np.cumsum(dt)], dt=dt, x=rng.normal(size=(N + 1, 12)),
+        p_foot=rng.normal(size=(N + 1, 2, 3)), q=rng.normal(size=(N + 1, 10)),
+        u=rng.normal(size=(N, 10)), contact=contact, step_knots=knots,
     )
 
 
@@ -65,6 +84,39 @@ def test_save_load_round_trip(plan, tmp_path):
     assert loaded.terrain_json == plan.terrain_json
     assert loaded.report == plan.report
     assert loaded.terrain() == generate_course(0, 1)
+
+
+def test_per_step_knots_round_trip_and_old_files_load(slow_plan, plan, tmp_path):
+    path = tmp_path / "slow.npz"
+    slow_plan.save(path)
+    loaded = Plan.load(path)
+    np.testing.assert_array_equal(loaded.step_knots, [5, 12])
+    np.testing.assert_allclose(loaded.step_periods, [5 * 0.03, 12 * 0.045])
+    # a file from before per-step knot counts (no step_knots, no new report keys): 5 per step
+    old = tmp_path / "old.npz"
+    plan.save(old)
+    with np.load(old) as f:
+        data = {k: f[k] for k in f.files if k not in ("step_knots", "report_first_stone_speed_mps",
+                                                     "report_full_speed_stone")}
+    np.savez(old, **data)
+    legacy = Plan.load(old)
+    np.testing.assert_array_equal(legacy.step_knots, [5, 5])
+    assert np.isnan(legacy.report.first_stone_speed_mps) and legacy.report.full_speed_stone == -1
+    with pytest.raises(PlanFileError, match="do not add up"):
+        replace(slow_plan, step_knots=np.array([5, 5]))
+
+
+def test_step_schedule_and_gait_follow_the_step_knots(slow_plan):
+    from afmpc.tracking import plan_schedule
+
+    steps = slow_plan.step_schedule()
+    assert [s.n_knots for s in steps] == [5, 12]
+    assert steps[1].t_start == pytest.approx(0.15) and steps[1].duration == pytest.approx(0.54)
+    np.testing.assert_array_equal(steps[1].foothold, slow_plan.p_foot[5, 1])
+    np.testing.assert_array_equal(steps[1].swing_target, slow_plan.p_foot[17, 0])
+    gait = plan_schedule(slow_plan)
+    assert [s.n_samples for s in gait.steps] == [5, 12]
+    np.testing.assert_allclose(gait.step_t, [0.0, 0.15, 0.69])
 
 
 def test_load_rejects_foreign_and_missing_files(tmp_path):
@@ -134,7 +186,8 @@ def test_step_schedule(plan):
     np.testing.assert_array_equal(steps[0].swing_target, plan.p_foot[5, 1])
     np.testing.assert_array_equal(steps[1].swing_target, plan.p_foot[10, 0])
     assert plan.footholds().shape == (3, 3)
-    assert plan.n_steps == 2 and plan.knots_per_step == 5 and plan.n_intervals == 10
+    assert plan.n_steps == 2 and plan.n_intervals == 10
+    np.testing.assert_array_equal(plan.step_knots, [5, 5])
 
 
 def test_plot_writes_a_png(plan, tmp_path):

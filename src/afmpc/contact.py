@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -21,11 +22,21 @@ import numpy as np
 
 from afmpc.errors import ConfigError
 
-#: Sampling intervals (MPC knots) per stance phase, and so per walking step (paper: 5).
+#: Sampling intervals (MPC knots) per stance phase of the paper's steps (5), and the fewest a step
+#: has; a longer step takes more (:func:`knots_for_period`), one sampling time per step throughout.
 KNOTS_PER_STEP = 5
 #: Bounds of a step's MPC sampling time (eq. 6h) [s].
 DT_MIN_S = 0.02
 DT_MAX_S = 0.05
+#: Longest single-support step period the planner and the policy modes use [s] (16 knots of
+#: DT_MAX_S): at 0.5 m/s the generator's longest gap (0.30 m) takes 0.6 s, a skipped stone more.
+MAX_STEP_PERIOD_S = 0.8
+
+
+def knots_for_period(period_s: float) -> int:
+    """Knots of a step of ``period_s``: the fewest, at least :data:`KNOTS_PER_STEP`, that keep its
+    sampling time period / K <= :data:`DT_MAX_S` (so K = 5 for every step the paper's gait allows)."""
+    return max(KNOTS_PER_STEP, math.ceil(period_s / DT_MAX_S - 1e-9))
 
 #: Bound used for "no bound" in QP rows (solvers treat it as infinite).
 INF = 1e20

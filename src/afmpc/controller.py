@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from afmpc.dynamics import GRAVITY, foot_input_index
 from afmpc.errors import ConfigError
-from afmpc.gait import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, GaitSchedule, Step
+from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
@@ -234,7 +234,7 @@ class LocomotionController:
         T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned * (1.0 + cfg.max_lengthen))
         T = max(T, elapsed + cfg.min_remaining_s)
         # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
-        T = float(np.clip(T, KNOTS_PER_STEP * DT_MIN_S, KNOTS_PER_STEP * DT_MAX_S))
+        T = float(np.clip(T, step.n_samples * DT_MIN_S, step.n_samples * DT_MAX_S))
         if abs(T - step.duration_s) < 1e-3:
             return phase
         steps = list(self.schedule.steps)

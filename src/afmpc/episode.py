@@ -124,6 +124,7 @@ def _simulate(
             wbc_ms=info.wbc_ms,
             step_index=phase.step_index,
             step_dt=phase.step.dt_s,
+            step_period=phase.step.duration_s,
             stone=[-1 if s is None else s for s in st.stone],
         )
         sim.step(tau)

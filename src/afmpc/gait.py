@@ -1,7 +1,8 @@
 """Gait schedule with a sampling time per step (paper section III-B, IV-A).
 
-A walking step l has its own MPC sampling time dt_l: the stance foot stays down for 5 dt_l while the
-other foot swings for the same 5 dt_l (no double support). The schedule is a sequence of such steps,
+A walking step l has its own MPC sampling time dt_l and its own number of samples K_l (5 in the
+paper; more for a step longer than 5 DT_MAX_S): the stance foot stays down for K_l dt_l while the
+other foot swings for the same K_l dt_l (no double support). The schedule is a sequence of such steps,
 optionally preceded by a double-stance phase (standing, or settling before the first step). The MPC
 is re-solved at every sampling instant, so its frequency is 1/dt_l: 20 to 50 Hz for walking.
 """
@@ -27,7 +28,7 @@ class Step:
 
     Attributes:
         dt_s: MPC sampling time during this phase [s].
-        n_samples: number of sampling intervals in the phase (5 for a walking step).
+        n_samples: number of sampling intervals in the phase (K_l >= 5 for a walking step).
         contact: stance flags (left, right).
     """
 
@@ -111,6 +112,7 @@ class GaitSchedule:
         first_stance: int = 0,
         settle_s: float = 0.0,
         settle_dt_s: float = 0.03,
+        n_samples: Sequence[int] | None = None,
     ) -> GaitSchedule:
         """Alternating single support, one sampling time per step, after an optional settle phase.
 
@@ -119,17 +121,22 @@ class GaitSchedule:
             first_stance: foot in stance during the first step (0 left, 1 right).
             settle_s: double-stance time before the first step [s].
             settle_dt_s: sampling time during the settle phase [s].
+            n_samples: sampling intervals of each step (None: :data:`KNOTS_PER_STEP` each).
         """
+        if n_samples is None:
+            n_samples = [KNOTS_PER_STEP] * len(step_dt_s)
+        if len(n_samples) != len(step_dt_s):
+            raise ConfigError(f"{len(n_samples)} sample counts for {len(step_dt_s)} steps")
         for i, dt in enumerate(step_dt_s):
             if not DT_MIN_S - _DT_TOL_S <= dt <= DT_MAX_S + _DT_TOL_S:
                 raise ConfigError(f"step {i}: dt {dt:.4f} s outside [{DT_MIN_S}, {DT_MAX_S}] s")
         steps = []
         if settle_s > 0.0:
             steps.append(Step(settle_dt_s, max(1, round(settle_s / settle_dt_s)), BOTH))
-        for i, dt in enumerate(step_dt_s):
+        for i, (dt, n) in enumerate(zip(step_dt_s, n_samples, strict=True)):
             stance = (first_stance + i) % 2
             contact = (stance == 0, stance == 1)
-            steps.append(Step(float(dt), KNOTS_PER_STEP, contact))
+            steps.append(Step(float(dt), int(n), contact))
         return cls(steps)
 
     # ------------------------------------------------------------------ queries

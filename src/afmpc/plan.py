@@ -1,7 +1,7 @@
 """The trajectory optimization's result: a :class:`Plan`, its ``.npz`` file, 1 kHz references, a plot.
 
 A plan is the discrete optimum of the adaptive-frequency trajectory optimization: knots k = 0..N at
-times ``t[k]``, spaced by the variable ``dt[k]`` (five equal ones per step). Between knots the
+times ``t[k]``, spaced by the variable ``dt[k]`` (K_l equal ones in step l). Between knots the
 controllers read it by linear interpolation (paper section II-B): :meth:`Plan.interpolate` at any
 time, :meth:`Plan.resample` on a uniform grid (1 kHz for the WBC and swing control). The MPC takes
 the knots themselves (same dynamics, same dt).
@@ -29,6 +29,9 @@ _ARRAY_KEYS = (
     "t", "dt", "x", "p_foot", "q", "u", "contact", "step_dt", "step_stance", "step_stone",
     "inertia", "gravity",
 )
+#: Written by :meth:`Plan.save`, optional in :meth:`Plan.load`: files from before per-step knot
+#: counts have none, and every step there has :data:`afmpc.contact.KNOTS_PER_STEP` (n_intervals / S).
+_KNOTS_KEY = "step_knots"
 _SCALAR_KEYS = ("mass_kg", "speed_mps", "terrain_json")
 FORMAT_VERSION = 1
 
@@ -51,6 +54,11 @@ class SolverReport:
             layout: a cached NLP reports its original build time).
         max_violation: worst violation of a constraint or bound at the solution [SI units].
         cost: objective value at the solution.
+        first_stone_speed_mps: the plan's forward speed at the touchdown on the first stepping
+            stone [m/s] (nan: no stepping stone); below the command where the run-up is too short
+            to reach it, and the plan accelerates over the stones.
+        full_speed_stone: the stone (index into the course's stones) of the first foothold the
+            plan's speed profile reaches the command at: 0 on the start platform, -1 never.
     """
 
     solver: str = "ipopt"
@@ -61,6 +69,8 @@ class SolverReport:
     build_time_s: float = float("nan")
     max_violation: float = float("nan")
     cost: float = float("nan")
+    first_stone_speed_mps: float = float("nan")
+    full_speed_stone: int = -1
 
 
 @dataclass(frozen=True)
@@ -70,8 +80,9 @@ class StepInfo:
     Attributes:
         index: step number l.
         t_start: touchdown time of the stance foot [s].
-        duration: stance time 5 dt_l [s] (equal to the swing time of the other foot).
+        duration: stance time K_l dt_l [s] (equal to the swing time of the other foot).
         dt: the step's sampling time dt_l [s].
+        n_knots: the step's sampling intervals K_l.
         stance: stance foot (0 = L, 1 = R).
         foothold: stance foot position (3,) [m].
         swing_target: where the swing foot lands at the end of the step (3,) [m].
@@ -82,6 +93,7 @@ class StepInfo:
     t_start: float
     duration: float
     dt: float
+    n_knots: int
     stance: int
     foothold: np.ndarray
     swing_target: np.ndarray
@@ -110,7 +122,7 @@ class Plan:
         q: (N+1, 10) joint angles [rad].
         u: (N, 10) inputs [N, N m]: forces and moments of :mod:`afmpc.dynamics`.
         contact: (N+1, 2) 1 = stance (see the module docstring for the last knot).
-        step_dt: (S,) the dt of each step [s]; a step lasts 5 step_dt.
+        step_dt: (S,) the dt of each step [s]; step l lasts step_knots[l] step_dt[l].
         step_stance: (S,) stance foot of each step.
         step_stone: (S+1,) stone index (into the stored terrain) of footholds P_0..P_S.
         mass_kg: model mass [kg].
@@ -119,6 +131,8 @@ class Plan:
         speed_mps: commanded speed [m/s].
         terrain_json: the course's terrain file contents (JSON).
         report: the solver's report.
+        step_knots: (S,) sampling intervals of each step (None: n_intervals / S each, as in the
+            plans before per-step counts).
     """
 
     t: np.ndarray
@@ -137,6 +151,20 @@ class Plan:
     speed_mps: float
     terrain_json: str
     report: SolverReport = field(default_factory=SolverReport)
+    step_knots: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.step_knots is None:
+            if self.n_intervals % self.n_steps:
+                raise PlanFileError(f"{self.n_intervals} intervals do not split into {self.n_steps} steps")
+            object.__setattr__(
+                self, "step_knots", np.full(self.n_steps, self.n_intervals // self.n_steps, np.int64)
+            )
+        object.__setattr__(self, "step_knots", np.asarray(self.step_knots, np.int64))
+        if self.step_knots.shape != (self.n_steps,) or int(self.step_knots.sum()) != self.n_intervals:
+            raise PlanFileError(
+                f"step_knots {self.step_knots.tolist()} do not add up to {self.n_intervals} intervals"
+            )
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -148,8 +176,14 @@ class Plan:
         return int(self.step_dt.size)
 
     @property
-    def knots_per_step(self) -> int:
-        return self.n_intervals // self.n_steps
+    def step_start_knots(self) -> np.ndarray:
+        """(S+1,) knot index where each step starts; the last is N, the final touchdown."""
+        return np.concatenate([[0], np.cumsum(self.step_knots)]).astype(np.int64)
+
+    @property
+    def step_periods(self) -> np.ndarray:
+        """(S,) step periods K_l dt_l [s]."""
+        return self.step_knots * self.step_dt
 
     @property
     def duration(self) -> float:
@@ -201,19 +235,20 @@ class Plan:
 
     def step_schedule(self) -> list[StepInfo]:
         """Per step: start time, duration, dt, stance foot, foothold, swing target, stone."""
-        K = self.knots_per_step
+        k = self.step_start_knots
         steps = []
         for l in range(self.n_steps):
             n = int(self.step_stance[l])
             steps.append(
                 StepInfo(
                     index=l,
-                    t_start=float(self.t[K * l]),
-                    duration=float(K * self.step_dt[l]),
+                    t_start=float(self.t[k[l]]),
+                    duration=float(self.step_periods[l]),
                     dt=float(self.step_dt[l]),
+                    n_knots=int(self.step_knots[l]),
                     stance=n,
-                    foothold=self.p_foot[K * l, n].copy(),
-                    swing_target=self.p_foot[K * (l + 1), 1 - n].copy(),
+                    foothold=self.p_foot[k[l], n].copy(),
+                    swing_target=self.p_foot[k[l + 1], 1 - n].copy(),
                     stone=int(self.step_stone[l]),
                 )
             )
@@ -221,8 +256,8 @@ class Plan:
 
     def footholds(self) -> np.ndarray:
         """(S+1, 3) footholds P_0..P_S: each step's stance position, then the final touchdown."""
-        K = self.knots_per_step
-        P = [self.p_foot[K * l, int(self.step_stance[l])] for l in range(self.n_steps)]
+        k = self.step_start_knots
+        P = [self.p_foot[k[l], int(self.step_stance[l])] for l in range(self.n_steps)]
         P.append(self.p_foot[-1, 1 - int(self.step_stance[-1])])
         return np.array(P)
 
@@ -233,7 +268,7 @@ class Plan:
         np.savez(
             Path(path),
             format_version=np.int64(FORMAT_VERSION),
-            **{k: np.asarray(getattr(self, k)) for k in _ARRAY_KEYS},
+            **{k: np.asarray(getattr(self, k)) for k in (*_ARRAY_KEYS, _KNOTS_KEY)},
             mass_kg=np.float64(self.mass_kg),
             speed_mps=np.float64(self.speed_mps),
             terrain_json=np.str_(self.terrain_json),
@@ -245,6 +280,8 @@ class Plan:
             report_build_time_s=np.float64(r.build_time_s),
             report_max_violation=np.float64(r.max_violation),
             report_cost=np.float64(r.cost),
+            report_first_stone_speed_mps=np.float64(r.first_stone_speed_mps),
+            report_full_speed_stone=np.int64(r.full_speed_stone),
         )
 
     @classmethod
@@ -277,6 +314,8 @@ class Plan:
             build_time_s=rep("build_time_s", float("nan"), float),
             max_violation=rep("max_violation", float("nan"), float),
             cost=rep("cost", float("nan"), float),
+            first_stone_speed_mps=rep("first_stone_speed_mps", float("nan"), float),
+            full_speed_stone=rep("full_speed_stone", -1, int),
         )
         return cls(
             **{k: np.array(data[k]) for k in _ARRAY_KEYS},
@@ -284,6 +323,7 @@ class Plan:
             speed_mps=float(data["speed_mps"]),
             terrain_json=str(data["terrain_json"]),
             report=report,
+            step_knots=np.array(data[_KNOTS_KEY]) if _KNOTS_KEY in data else None,
         )
 
 
@@ -332,10 +372,10 @@ def plot_plan(plan: Plan, path: str | Path) -> Path:
     ax = axes[2]
     colors = np.where(plan.step_stance == 0, "tab:green", "tab:red")
     on_stone = [0 < s < len(terrain.stones) - 1 for s in plan.step_stone[: plan.n_steps]]
-    ax.bar(np.arange(plan.n_steps), plan.knots_per_step * plan.step_dt, color=colors,
+    ax.bar(np.arange(plan.n_steps), plan.step_periods, color=colors,
            edgecolor=["k" if s else "none" for s in on_stone])
     ax.set_xlabel("step (black edge: stance on a stepping stone; green L, red R)")
-    ax.set_ylabel("step period 5 dt [s]")
+    ax.set_ylabel("step period K dt [s]")
     r = plan.report
     ax.set_title(f"{r.status}, {r.iterations} iterations, {r.solve_time_s:.2f} s")
 

@@ -240,7 +240,10 @@ def _plan_report(plan) -> dict[str, Any]:
         "iterations": r.iterations,
         "solve_time_s": r.solve_time_s,
         "build_time_s": r.build_time_s,
-        "step_periods_s": (plan.knots_per_step * plan.step_dt).tolist(),
+        "step_periods_s": plan.step_periods.tolist(),
+        "step_knots": plan.step_knots.tolist(),
+        "first_stone_speed_mps": r.first_stone_speed_mps,
+        "full_speed_stone": r.full_speed_stone,
     }
 
 

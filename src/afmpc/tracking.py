@@ -222,5 +222,6 @@ def plan_schedule(plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03) 
         first_stance=int(plan.step_stance[0]),
         settle_s=settle_s,
         settle_dt_s=settle_dt_s,
+        n_samples=[int(n) for n in plan.step_knots],
     )
 

@@ -112,7 +112,7 @@ def _get_plan(args, terrain, out: Path):
     plan = plan_trajectory(terrain, TrajOptOptions(speed_mps=args.speed))
     plan.save(out / "plan.npz")
     r = plan.report
-    periods = " ".join(f"{T:.3f}" for T in plan.knots_per_step * plan.step_dt)
+    periods = " ".join(f"{T:.3f}" for T in plan.step_periods)
     print(f"plan: {r.status} in {r.solve_time_s:.2f} s ({r.iterations} iterations)")
     print(f"step periods [s]: {periods}")
     return plan

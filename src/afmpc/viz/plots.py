@@ -139,7 +139,8 @@ def _footholds_panel(ax: Axes, log: Log, terrain: Terrain | None,
 
 
 def _gait_panel(ax: Axes, log: Log, title: str = "Gait periods") -> None:
-    """Step period 5·dt of every step (left axis) and the MPC rate 1/dt (right axis)."""
+    """Step period K·dt of every step (left axis) and the MPC rate 1/dt (right axis); logs older
+    than the per-step sample counts lack ``step_period``: 5·dt then."""
     ax.set_xlabel("time [s]")
     if "step_dt" not in log:
         _no_data(ax, "step_dt")
@@ -148,9 +149,11 @@ def _gait_panel(ax: Axes, log: Log, title: str = "Gait periods") -> None:
     t = log_time(log)
     step_dt = np.asarray(log["step_dt"], dtype=float)
     starts = step_starts(log["step_index"]) if "step_index" in log else np.arange(len(step_dt))
-    period_s = KNOTS_PER_STEP * step_dt
-    ax.step(t, period_s, where="post", color="tab:blue", lw=STYLE.actual_lw,
-            label=f"step period {KNOTS_PER_STEP}·dt")
+    if "step_period" in log:
+        period_s = np.asarray(log["step_period"], dtype=float)
+    else:
+        period_s = KNOTS_PER_STEP * step_dt
+    ax.step(t, period_s, where="post", color="tab:blue", lw=STYLE.actual_lw, label="step period K·dt")
     if "step_index" in log:
         ax.plot(t[starts], period_s[starts], "o", color="tab:blue", ms=4, label="step start")
     ax.set_ylabel("step period [s]")
