@@ -139,7 +139,7 @@ def test_equal_gaps_give_equal_periods():
     p = plan_trajectory(equal_gap_course(gap))
     on_stones = [l for l in range(p.n_steps) if 0 < p.step_stone[l] < 5]
     assert len(on_stones) == 4
-    T = K * p.step_dt[on_stones]
+    T = p.step_periods[on_stones]
     np.testing.assert_allclose(T, gap / OPTIONS.speed_mps, rtol=0.05)
     assert np.ptp(T) < 0.05 * T.mean()
 
@@ -162,9 +162,9 @@ def test_plan_converged_and_starts_standing(plan, course, robot):
     )
 
 
-def test_reintegrated_dynamics_reproduce_the_plan(plan):
-    """The numpy twin of the planner's discretization (same frozen yaw and lever arms) reproduces
-    the knots; the continuous model is checked in ``test_trajopt_continuous.py``."""
+def reintegration_error(plan) -> float:
+    """Largest difference between the knots and the numpy twin of the planner's discretization
+    (same frozen yaw and lever arms) run from each knot with the plan's input and dt."""
     params = SrbParams(mass_kg=plan.mass_kg, inertia_body=plan.inertia, gravity=plan.gravity)
     worst = 0.0
     for k in range(plan.n_intervals):
@@ -172,14 +172,23 @@ def test_reintegrated_dynamics_reproduce_the_plan(plan):
         A, B = discrete_step_matrices(x[2], x[P_C], plan.p_foot[k], plan.dt[k], params)
         x_next = (A @ np.r_[x, params.gravity] + B @ plan.u[k])[:NX]
         worst = max(worst, float(np.max(np.abs(x_next - plan.x[k + 1]))))
-    assert worst < 1e-6
+    return worst
+
+
+def assert_one_dt_per_step_in_bounds(plan) -> None:
+    assert np.all(plan.dt >= DT_MIN_S - 1e-8) and np.all(plan.dt <= DT_MAX_S + 1e-8)
+    np.testing.assert_array_equal(plan.dt, np.repeat(plan.step_dt, plan.step_knots))
+    np.testing.assert_allclose(np.diff(plan.t), plan.dt, atol=1e-12)
+
+
+def test_reintegrated_dynamics_reproduce_the_plan(plan):
+    """The continuous model is checked in ``test_trajopt_continuous.py``."""
+    assert reintegration_error(plan) < 1e-6
 
 
 def test_dt_within_bounds_and_equal_within_a_step(plan):
-    assert np.all(plan.dt >= DT_MIN_S - 1e-8) and np.all(plan.dt <= DT_MAX_S + 1e-8)
-    per_step = plan.dt.reshape(plan.n_steps, K)
-    np.testing.assert_array_equal(per_step, per_step[:, :1].repeat(K, axis=1))
-    np.testing.assert_allclose(np.diff(plan.t), plan.dt, atol=1e-12)
+    assert_one_dt_per_step_in_bounds(plan)
+    np.testing.assert_array_equal(plan.step_knots, K)  # the paper's 5 knots a step at 1.5 m/s
     # the periods adapt: stones at different distances need different steps
     assert np.ptp(plan.step_dt) > 0.005
 
@@ -207,7 +216,8 @@ def test_touchdowns_lie_on_their_stones(plan, course):
     )
     # the stance foot does not move during its step
     for info in plan.step_schedule():
-        seg = plan.p_foot[K * info.index : K * info.index + K + 1, info.stance]
+        k0 = plan.step_start_knots[info.index]
+        seg = plan.p_foot[k0 : k0 + info.n_knots + 1, info.stance]
         np.testing.assert_allclose(seg, np.broadcast_to(info.foothold, seg.shape), atol=1e-9)
 
 
@@ -217,7 +227,7 @@ def test_foot_placement_rule_on_stones(plan, robot):
     for info in plan.step_schedule()[1:]:
         if not 0 < info.stone < n_all - 1:
             continue
-        k = K * info.index
+        k = plan.step_start_knots[info.index]
         q_pin = trunk_configuration(plan.x[k], plan.q[k])
         robot.update(q_pin)
         hip = robot.hip_positions()[info.stance]
@@ -260,7 +270,7 @@ def test_torques_and_contact_forces_within_limits(plan, robot):
             tol = 1e-6
             assert lim.f_min_n - tol <= f[2] <= lim.f_max_n + tol
             assert abs(f[0]) <= lim.mu * f[2] + tol and abs(f[1]) <= lim.mu * f[2] + tol
-            if 0 < plan.step_stone[k // K] < n_all - 1:
+            if 0 < plan.step_stone[np.searchsorted(plan.step_start_knots, k, "right") - 1] < n_all - 1:
                 centre = 0.5 * (lim.toe_m - lim.heel_m)  # the foot's middle on the stone's centre
                 half = lim.stone_cop_margin * 0.5 * OPTIONS.nominal_stone_size_x_m
                 d_min, d_max = centre - half, centre + half
@@ -276,8 +286,21 @@ def test_torques_and_contact_forces_within_limits(plan, robot):
 
 def test_speed_is_reached_before_the_stones(plan):
     first_stone = next(l for l in range(plan.n_steps) if plan.step_stone[l] > 0)
-    v = plan.x[K * first_stone :, 9]
+    v = plan.x[plan.step_start_knots[first_stone] :, 9]
     assert np.all(np.abs(v - OPTIONS.speed_mps) < 0.25)
+    assert plan.report.first_stone_speed_mps == pytest.approx(v[0])
+    assert plan.report.full_speed_stone == 0  # the command is reached on the start platform
+
+
+def test_slow_walk_over_wide_gaps_takes_longer_steps():
+    """0.5 m/s over 0.3 m gaps: 0.6 s steps, beyond 5 x DT_MAX_S, with more knots and one dt each."""
+    p = plan_trajectory(equal_gap_course(0.3), TrajOptOptions(speed_mps=0.5))
+    assert p.report.success and p.report.max_violation < 1e-6
+    assert_one_dt_per_step_in_bounds(p)
+    on_stones = [l for l in range(1, p.n_steps) if 0 < p.step_stone[l] < 5]
+    assert len(on_stones) == 4 and np.all(p.step_knots[on_stones] > K)
+    assert np.all(p.step_periods[on_stones] > K * DT_MAX_S)
+    assert reintegration_error(p) < 1e-6
 
 
 # ------------------------------------------------------------------ errors

@@ -66,11 +66,16 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise PlanFileError(f"cannot write {str(args.output)!r} ({exc.strerror})") from exc
     r = plan.report
-    periods = " ".join(f"{T:.3f}" for T in plan.knots_per_step * plan.step_dt)
+    periods = " ".join(f"{T:.3f}" for T in plan.step_periods)
     print(f"course: {args.course} ({len(terrain.stepping_stones)} stones), speed {args.speed:g} m/s")
     print(f"ipopt: {r.status} in {r.iterations} iterations")
     print(f"solve time: {r.solve_time_s:.3f} s (NLP build {r.build_time_s:.3f} s)")
     print(f"step periods [s]: {periods}")
+    print(f"knots per step: {' '.join(str(int(n)) for n in plan.step_knots)}")
+    print(f"footholds' stones: {' '.join(str(int(i)) for i in plan.step_stone)}")
+    where = {0: "on the start platform", -1: "nowhere (the course is too short)"}
+    print(f"speed at the first stone {r.first_stone_speed_mps:.3f} m/s; the command is reached "
+          f"{where.get(r.full_speed_stone, f'at stone {r.full_speed_stone}')}")
     print(f"worst constraint violation: {r.max_violation:.2e}")
     print(f"duration {plan.duration:.3f} s, mean speed "
           f"{(plan.x[-1, 3] - plan.x[0, 3]) / plan.duration:.3f} m/s, "

@@ -7,49 +7,41 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP
+from afmpc.contact import DT_MAX_S, DT_MIN_S
 from afmpc.dynamics import NU, NX, P_C, force_index
 from afmpc.errors import IKError
 from afmpc.terrain import Terrain
 
 if TYPE_CHECKING:
+    from afmpc.trajopt.footsteps import FootstepSelection
     from afmpc.trajopt.nlp import TrajOptProblem
 
 
-def initial_guess(problem: TrajOptProblem, terrain: Terrain) -> np.ndarray:
-    """A guess that is close in shape: footholds spread over the run-up, periods = gap / speed,
+def initial_guess(problem: TrajOptProblem, terrain: Terrain, selection: FootstepSelection) -> np.ndarray:
+    """A guess that is close in shape: the selection's footholds and periods (the speed profile),
     the CoM over each stance foot at mid-stance, m g on the stance foot, q from ``leg_ik``."""
     o, lay, idx = problem.options, problem.layout, problem.index
-    N, S, K = lay.n_intervals, problem.n_steps, KNOTS_PER_STEP
+    N, S = lay.n_intervals, problem.n_steps
+    knots = np.asarray(lay.knots)
+    start = [lay.step_start(l) for l in range(S + 1)]
     P_lo, P_hi = problem.foothold_bounds(terrain)
     x0, feet0 = problem.initial_state(terrain)
-    # foothold x: run-up evenly spread up to the first stone, stones fixed, goal at mean steps
     P = 0.5 * (P_lo + P_hi)
-    first_target = P_lo[lay.n_runup + 1, 0]
-    for j in range(lay.n_runup + 1):
-        P[j, 0] = terrain.start_foot_x + (first_target - terrain.start_foot_x) * j / (
-            lay.n_runup + 1
-        )
-    step_guess = o.speed_mps * K * 0.5 * (DT_MIN_S + DT_MAX_S)
-    for j in range(lay.n_runup + lay.n_stones + 1, S + 1):
-        P[j, 0] = max(P[j - 1, 0] + step_guess, P_lo[j, 0])
+    P[:, 0] = selection.foothold_x
     for j in range(S + 1):
         n = lay.stance_leg(j)
         P[j, 1] = problem.foot_offset[n, 1] + x0[P_C][1]
     P = np.clip(P, P_lo, P_hi)
-    # periods: gap / speed with a speed ramp over the run-up
-    T = np.empty(S)
-    for l in range(S):
-        v = o.speed_mps * min(1.0, (l + 1) / max(lay.n_runup, 1))
-        T[l] = np.clip((P[l + 1, 0] - P[l, 0]) / v, K * DT_MIN_S, K * DT_MAX_S)
-    step_dt = T / K
-    t = np.concatenate([[0.0], np.cumsum(np.repeat(step_dt, K))])
+    step_dt = np.clip(selection.periods_s / knots, DT_MIN_S, DT_MAX_S)
+    T = knots * step_dt
+    t = np.concatenate([[0.0], np.cumsum(np.repeat(step_dt, knots))])
     # CoM x through the stance foot at mid-stance; z at nominal height over the foothold
     off = -problem.foot_offset[:, 0].mean()
-    t_mid = np.array([t[K * l] + 0.5 * T[l] for l in range(S)])
+    v_end = selection.profile.speed_at(float(selection.foothold_x[-1]))
+    t_mid = np.array([t[start[l]] + 0.5 * T[l] for l in range(S)])
     anchors_t = np.concatenate([[0.0], t_mid[1:], [t[-1]]])
     anchors_x = np.concatenate(
-        [[x0[P_C][0]], P[1:S, 0] + off, [P[S, 0] + off - 0.5 * o.speed_mps * T[-1]]]
+        [[x0[P_C][0]], P[1:S, 0] + off, [P[S, 0] + off - 0.5 * v_end * T[-1]]]
     )
     x = np.zeros((N + 1, NX))
     x[:, 3] = np.interp(t, anchors_t, anchors_x)
@@ -57,7 +49,7 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain) -> np.ndarray:
     x[:, 5] = x0[5]
     x[1:, 9] = np.diff(x[:, 3]) / np.diff(t)
     x[0, 9] = 0.0
-    x[N, 9] = o.speed_mps
+    x[N, 9] = v_end
     # feet: stance held, swing along the same arc as the constraint
     p_foot = np.zeros((N + 1, 2, 3))
     p_foot[0] = feet0
@@ -67,8 +59,9 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain) -> np.ndarray:
         sw = 1 - s
         stance = P[l] if l > 0 else feet0[s]
         target = P[l + 1]
+        K = int(knots[l])
         for j in range(K + 1):
-            k = K * l + j
+            k = start[l] + j
             r = j / K
             p_foot[k, s] = stance
             arc = (1 - r) * prev[sw] + r * target
@@ -79,7 +72,8 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain) -> np.ndarray:
     u = np.zeros((N, NU))
     for l in range(S):
         s = lay.stance_leg(l)
-        u[K * l : K * l + K, force_index(s)] = [0.0, 0.0, -problem.params.mass_kg * problem.params.gravity[2]]
+        weight = -problem.params.mass_kg * problem.params.gravity[2]
+        u[start[l] : start[l + 1], force_index(s)] = [0.0, 0.0, weight]
     q = np.tile(problem.model.nominal_q(), (N + 1, 1))
     for k in range(N + 1):
         for n in range(2):

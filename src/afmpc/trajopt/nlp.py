@@ -21,7 +21,7 @@ from afmpc.errors import ConfigError, SolverError
 from afmpc.model import L_SELECT, LEGS, RobotModel
 from afmpc.plan import Plan, SolverReport
 from afmpc.terrain import Terrain
-from afmpc.trajopt.feasibility import check_feasibility
+from afmpc.trajopt.footsteps import FootstepSelection, select_footsteps
 from afmpc.trajopt.guess import initial_guess
 from afmpc.trajopt.options import GaitLayout, TrajOptOptions
 from afmpc.trajopt.plan_building import to_plan
@@ -183,7 +183,8 @@ class TrajOptProblem:
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
         o, lay = self.options, self.layout
-        N, S, K = lay.n_intervals, self.n_steps, KNOTS_PER_STEP
+        N, S = lay.n_intervals, self.n_steps
+        step_of = lay.interval_steps()
         idx = self.index
         # One SX graph (the mapped per-knot functions are inlined): IPOPT then evaluates plain SX
         # derivatives. Measured on 4 stones: SX builds in 1.1 s and solves in 0.25 s; an MX graph of
@@ -216,11 +217,11 @@ class TrajOptProblem:
         add(ca.vec(g_knot), 0.0, 0.0)
         cost = ca.sum2(c_knot)
 
-        dt_k = ca.vertcat(*[DT[k // K] for k in range(N)]).T  # (1, N): the step's dt per interval
+        dt_k = ca.vertcat(*[DT[step_of[k]] for k in range(N)]).T  # (1, N): the step's dt per interval
         for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
             cols = [
                 k for k in range(N)
-                if lay.stance_leg(k // K) == s and (lay.foothold_kind(k // K) == "stone") == on_stone
+                if lay.stance_leg(step_of[k]) == s and (lay.foothold_kind(step_of[k]) == "stone") == on_stone
             ]
             if not cols:
                 continue
@@ -233,22 +234,24 @@ class TrajOptProblem:
             add(ca.vec(g_int), np.tile(lo, len(cols)), np.tile(hi, len(cols)))
             cost += ca.sum2(c_int)
 
+        period = [lay.knots[l] * DT[l] for l in range(S)]
         for l in range(S):
             s = lay.stance_leg(l)
             sw = 1 - s
+            k0, K = lay.step_start(l), lay.knots[l]
             if l > 0:
-                cost += o.w_period_change * (DT[l] - DT[l - 1]) ** 2
+                cost += o.w_period_change * ((period[l] - period[l - 1]) / KNOTS_PER_STEP) ** 2
             # the stance foot stays put
-            ks = range(K * l + 1, K * l + K + 1)
-            add(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, K * l], 1, K)),
+            ks = range(k0 + 1, k0 + K + 1)
+            add(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, k0], 1, K)),
                 0.0, 0.0)
-            # the swing foot follows a fixed-shape arc from lift-off (knot Kl) to touchdown
-            p_lo = PF[3 * sw : 3 * sw + 3, K * l]
-            p_td = PF[3 * sw : 3 * sw + 3, K * (l + 1)]
+            # the swing foot follows a fixed-shape arc from lift-off (knot k0) to touchdown
+            p_lo = PF[3 * sw : 3 * sw + 3, k0]
+            p_td = PF[3 * sw : 3 * sw + 3, k0 + K]
             for j in range(1, K):
                 r = j / K
                 lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
-                add(PF[3 * sw : 3 * sw + 3, K * l + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
+                add(PF[3 * sw : 3 * sw + 3, k0 + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
 
         # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l), on the platforms too,
         # where along x it holds within a band. With the platform footholds left free the optimum
@@ -256,9 +259,9 @@ class TrajOptProblem:
         # so that it lifted off 0.3 m behind the hip with the knee straight, where the swing leg
         # cannot follow; held exactly along x, the run-up's speed jumped between two knots.
         for l in range(1, S + 1):
-            k = K * l
+            k = lay.step_start(l)
             n = lay.stance_leg(l)
-            t_stance = K * DT[min(l, S - 1)]
+            t_stance = period[min(l, S - 1)]
             p_hip = hips[3 * n : 3 * n + 2, k]
             v = X[9:11, k]
             residual = PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v
@@ -292,9 +295,8 @@ class TrajOptProblem:
         S = self.n_steps
         lo = np.zeros((S + 1, 3))
         hi = np.zeros((S + 1, 3))
-        n_all = len(terrain.stones)
         for j in range(S + 1):
-            stone = terrain.stones[lay.foothold_stone(j, n_all)]
+            stone = terrain.stones[lay.foothold_stone(j)]
             kind = lay.foothold_kind(j)
             if kind == "stone":
                 # The line foot reaches 0.08 m ahead of foot_center and 0.04 m behind: centring the
@@ -309,15 +311,26 @@ class TrajOptProblem:
         lo[0, 0] = hi[0, 0] = terrain.start_foot_x  # the initial stance is given
         return lo, hi
 
-    def references(self, terrain: Terrain) -> np.ndarray:
+    @property
+    def com_height_m(self) -> float:
+        """Nominal height of the CoM above the soles [m]."""
+        return float(-self.foot_offset[:, 2].mean())
+
+    def select(self, terrain: Terrain) -> FootstepSelection:
+        """The footstep selection of a (nominal) course; it must give this problem's layout."""
+        selection = select_footsteps(terrain, self.options, self.com_height_m)
+        if selection.layout != self.layout:
+            raise ValueError("the course's footstep selection does not match this problem's layout")
+        return selection
+
+    def references(self, terrain: Terrain, selection: FootstepSelection) -> np.ndarray:
         """Cost parameters: [y_ref, z_ref (N+1), v_ref (N+1)]: the course's lateral line, the nominal
-        CoM height above the surface of each knot's stance foothold, and the ramped speed."""
-        lay, K = self.layout, KNOTS_PER_STEP
-        h = -self.foot_offset[:, 2].mean()
-        n_all = len(terrain.stones)
-        z = [terrain.stones[lay.foothold_stone(k // K, n_all)].top + h for k in range(lay.n_intervals + 1)]
-        ramp_knots = max(K * self.options.speed_ramp_steps, 1)
-        v = self.options.speed_mps * np.minimum(np.arange(lay.n_intervals + 1) / ramp_knots, 1.0)
+        CoM height above the surface of each knot's stance foothold, and the speed profile at the
+        knots' estimated times."""
+        lay = self.layout
+        steps = [*lay.interval_steps(), lay.n_steps]
+        z = [terrain.stones[lay.foothold_stone(l)].top + self.com_height_m for l in steps]
+        v = selection.profile.speed_at_time(selection.knot_times())
         return np.concatenate([[terrain.start.y], z, v])
 
     def initial_state(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
@@ -333,19 +346,20 @@ class TrajOptProblem:
         ]
         return x0, feet
 
-    def bounds(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, terrain: Terrain, selection: FootstepSelection) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds (lbx, ubx) for a (nominal) course. The stance foot's input is bounded by
         the contact rows of :func:`interval_function`; the swing foot's is held at zero here."""
         o, lay, idx = self.options, self.layout, self.index
-        N, S, K = lay.n_intervals, self.n_steps, KNOTS_PER_STEP
+        N, S = lay.n_intervals, self.n_steps
         inf = np.inf
         x_lo = np.full((N + 1, NX), -inf)
         x_hi = np.full((N + 1, NX), inf)
         x_lo[:, THETA], x_hi[:, THETA] = -o.max_angle_rad, o.max_angle_rad
         x0, feet0 = self.initial_state(terrain)
         x_lo[0], x_hi[0] = x0, x0
-        # end condition: at the commanded speed, level and not turning, no vertical speed
-        x_lo[N, V_C][[0, 2]] = x_hi[N, V_C][[0, 2]] = [o.speed_mps, 0.0]
+        # end condition: at the profile's speed (the command), level, not turning, no vertical speed
+        v_end = selection.profile.speed_at(float(selection.foothold_x[-1]))
+        x_lo[N, V_C][[0, 2]] = x_hi[N, V_C][[0, 2]] = [v_end, 0.0]
         x_lo[N, THETA], x_hi[N, THETA] = 0.0, 0.0
         x_lo[N, OMEGA], x_hi[N, OMEGA] = 0.0, 0.0
 
@@ -355,7 +369,7 @@ class TrajOptProblem:
         pf_lo[0], pf_hi[0] = feet0, feet0
         for l in range(1, S + 1):
             n = lay.stance_leg(l)
-            pf_lo[K * l, n], pf_hi[K * l, n] = P_lo[l], P_hi[l]
+            pf_lo[lay.step_start(l), n], pf_hi[lay.step_start(l), n] = P_lo[l], P_hi[l]
 
         q_lo = np.tile(self.model.q_min + o.joint_margin_rad, (N + 1, 1))
         q_hi = np.tile(self.model.q_max - o.joint_margin_rad, (N + 1, 1))
@@ -364,7 +378,7 @@ class TrajOptProblem:
         u_hi = np.zeros((N, NU))
         for l in range(S):
             s = lay.stance_leg(l)
-            rows = slice(K * l, K * l + K)
+            rows = slice(lay.step_start(l), lay.step_start(l + 1))
             for cols in (force_index(s), moment_index(s)):
                 u_lo[rows, cols], u_hi[rows, cols] = -inf, inf
         dt_lo = np.full(S, DT_MIN_S)
@@ -374,10 +388,14 @@ class TrajOptProblem:
         return lbx, ubx
 
     # ------------------------------------------------------------------ solve
-    def solve(self, terrain: Terrain, course: Terrain | None = None) -> Plan:
+    def solve(
+        self, terrain: Terrain, course: Terrain | None = None, selection: FootstepSelection | None = None
+    ) -> Plan:
         """Solve for a nominal map ``terrain``; ``course`` (default: ``terrain``) is stored in the
-        plan as the terrain file's contents. Raises :class:`SolverError` if IPOPT fails."""
-        check_feasibility(terrain, self.options, self.layout)
+        plan as the terrain file's contents; ``selection`` None: :meth:`select`. Raises
+        :class:`SolverError` if IPOPT fails, :class:`afmpc.errors.InfeasiblePlanError` if no
+        footstep sequence is feasible."""
+        selection = selection if selection is not None else self.select(terrain)
         size = self.options.nominal_stone_size_x_m
         for i, stone in enumerate(terrain.stepping_stones, start=1):
             if abs(stone.size_x - size) > 1e-9:  # the stones' CoP rows were built for that size
@@ -385,11 +403,12 @@ class TrajOptProblem:
                     f"stone {i}: {stone.size_x:.3f} m long on the planner's map, the problem was "
                     f"built for nominal stones of {size:.3f} m (nominal_stone_size_x_m)"
                 )
-        lbx, ubx = self.bounds(terrain)
-        w0 = np.clip(initial_guess(self, terrain), lbx, ubx)
+        lbx, ubx = self.bounds(terrain, selection)
+        w0 = np.clip(initial_guess(self, terrain, selection), lbx, ubx)
         t0 = time.perf_counter()
         sol = self.solver(
-            x0=w0, p=self.references(terrain), lbx=lbx, ubx=ubx, lbg=self._g_lb, ubg=self._g_ub
+            x0=w0, p=self.references(terrain, selection), lbx=lbx, ubx=ubx, lbg=self._g_lb,
+            ubg=self._g_ub,
         )
         solve_time = time.perf_counter() - t0
         stats = self.solver.stats()
@@ -415,4 +434,4 @@ class TrajOptProblem:
                 report.status,
                 f"{report.iterations} iterations, worst constraint violation {viol:.2e}",
             )
-        return to_plan(self, w, course if course is not None else terrain, report)
+        return to_plan(self, w, course if course is not None else terrain, report, selection)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from afmpc.contact import KNOTS_PER_STEP, ContactLimits
+from afmpc.contact import MAX_STEP_PERIOD_S, ContactLimits
 from afmpc.errors import ConfigError
-from afmpc.terrain import NOMINAL_SIZE_X_M, Terrain
+from afmpc.terrain import NOMINAL_SIZE_X_M
 
 
 @dataclass(frozen=True)
@@ -24,8 +24,9 @@ class TrajOptOptions:
     foot allowed and |M|^2 penalized about foot_center, the optimum put the centre of pressure at
     foot_center, 1.5 cm from the stone's rear edge and outside the tracker's range on every stone: the
     MPC sat on that bound and the robot fell behind the plan (8 courses: speed down to 0.3 m/s by the
-    4th stone). Knots per step and the dt bounds (eq. 6h) are :data:`afmpc.contact.KNOTS_PER_STEP`,
-    :data:`~afmpc.contact.DT_MIN_S` and :data:`~afmpc.contact.DT_MAX_S`, as the gait's.
+    4th stone). The dt bounds (eq. 6h) are :data:`afmpc.contact.DT_MIN_S` and
+    :data:`~afmpc.contact.DT_MAX_S`, as the gait's; each step's knot count and the footholds' stones
+    come from the footstep selection (:mod:`afmpc.trajopt.footsteps`).
 
     Cost (eq. 5 plus regularizers), summed over the knots (not weighted by dt, as eq. 5):
     ``w_speed`` (pdot_x - speed)^2 [(m/s)^-2] is the paper's alpha; ``w_force`` |F|^2 [N^-2] and
@@ -40,16 +41,19 @@ class TrajOptOptions:
       gait about 8 cm sideways.
     * ``w_height`` (p_z - z_ref)^2, z_ref the nominal CoM height above the stance foot's surface:
       without it the CoM crouched 9 cm during the run-up and rose 5 cm at the end.
-    * ``w_attitude`` |Theta|^2 and a speed reference that ramps up over ``speed_ramp_steps``: with a
-      constant reference the optimum leaps from standstill to full speed in half a second, pitching
-      and yawing the body by 0.3 rad (the bound), which the robot cannot follow.
-    * ``w_period_change`` (dt_l - dt_{l-1})^2 per step: eq. 6g fixes about the sum of consecutive
-      periods (the step between two stones is ~ pdot_x (T_{l-1} + T_l) / 2), leaving an alternating
-      short/long mode nearly free; without it the optimum alternated 0.10 s and 0.25 s steps.
+    * ``w_attitude`` |Theta|^2 and a speed reference that rises at the pendulum's largest
+      acceleration (:func:`afmpc.trajopt.footsteps.speed_profile`, at the knots' estimated times):
+      with a constant reference the optimum leaps from standstill to full speed in half a second,
+      pitching and yawing the body by 0.3 rad (the bound), which the robot cannot follow.
+    * ``w_period_change`` ((T_l - T_{l-1}) / 5)^2 per step, T_l = K_l dt_l (with five knots a step,
+      (dt_l - dt_{l-1})^2): eq. 6g fixes about the sum of consecutive periods (the step between two
+      stones is ~ pdot_x (T_{l-1} + T_l) / 2), leaving an alternating short/long mode nearly free;
+      without it the optimum alternated 0.10 s and 0.25 s steps.
 
     Initial condition: standing at rest (zero velocities, level) with both feet at
     ``terrain.start_foot_x`` (nominal lateral stance) and the CoM at the nominal standing height and
-    offset above them. End condition, at the final touchdown on the goal platform: pdot_x = speed,
+    offset above them. End condition, at the final touchdown on the goal platform: pdot_x = the speed
+    profile's there (the command unless the course is too short to reach it),
     pdot_z = 0, level (roll = pitch = yaw = 0) and omega = 0; pdot_y and the height stay free (a
     walking CoM sways laterally at every touchdown).
     """
@@ -73,10 +77,8 @@ class TrajOptOptions:
     depend on q and the NLP took 1.8x as long to build and 1.2x to solve (seed 2001, 5 stones,
     both in one process); the MPC corrects for the legs' weight online either way."""
     runup_steps: int | None = None
-    """Touchdowns on the start platform before the first stone; None: ``ceil(D / runup_step_m) - 1``
-    (at least ``min_runup_steps``), D = distance from the start feet to the first stone centre."""
-    runup_step_m: float = 0.25
-    """Mean run-up step length the automatic run-up count assumes."""
+    """Touchdowns on the start platform before the first stone; None: from the speed profile's time
+    to the first selected stone (:mod:`afmpc.trajopt.footsteps`), at least ``min_runup_steps``."""
     min_runup_steps: int = 2
     """Fewest run-up touchdowns of the automatic count."""
     goal_steps: int = 4
@@ -94,7 +96,10 @@ class TrajOptOptions:
     max_angle_rad: float = 0.3
     """Bound on |roll|, |pitch|, |yaw| (the model's small-angle assumption)."""
     speed_tolerance: float = 0.25
-    """Feasibility check: step lengths within speed (1 -+ tol) * 5 dt bounds are considered coverable."""
+    """Feasibility rule: a step between stones is coverable if its period at the profile's speed is
+    within (1 -+ tol) of [5 DT_MIN_S, max_step_period_s]."""
+    max_step_period_s: float = MAX_STEP_PERIOD_S
+    """Longest single-support step period [s] (a step of period T has ceil(T / DT_MAX_S) knots)."""
     max_step_m: float = 0.5
     """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
     max_step_height_m: float = 0.10
@@ -109,8 +114,6 @@ class TrajOptOptions:
     w_height: float = 10.0
     w_period_change: float = 1e3
     w_attitude: float = 20.0
-    speed_ramp_steps: int = 4
-    """Steps over which the speed reference of the cost ramps from 0 to ``speed_mps`` (by knot)."""
     ipopt_tol: float = 1e-6
     """IPOPT's ``tol`` (scaled NLP error)."""
     constr_viol_tol: float = 1e-6
@@ -147,7 +150,7 @@ class TrajOptOptions:
             if isinstance(value, float) and not math.isfinite(value):
                 raise bad(f.name, "finite")
         positive = (
-            "speed_mps", "nominal_stone_size_x_m", "runup_step_m", "max_angle_rad", "max_step_m",
+            "speed_mps", "nominal_stone_size_x_m", "max_step_period_s", "max_angle_rad", "max_step_m",
             "ipopt_tol", "constr_viol_tol", "max_wall_time_s",
         )
         for name in positive:
@@ -172,7 +175,7 @@ class TrajOptOptions:
             raise bad("max_angle_rad", "<= 1.0 (the model assumes small angles)")
         if self.speed_tolerance >= 1.0:
             raise bad("speed_tolerance", "< 1")
-        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter", "speed_ramp_steps"):
+        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter"):
             value = getattr(self, name)
             if value is None and name == "runup_steps":
                 continue
@@ -192,54 +195,63 @@ class TrajOptOptions:
 
 @dataclass(frozen=True)
 class GaitLayout:
-    """How many steps land where; with the options it fixes the NLP's structure.
+    """Where each foothold lands and how many knots each step has; it fixes the NLP's structure.
 
-    Footholds P_0..P_S (P_l is the stance of step l, P_S the final touchdown): P_0 is the initial
-    stance on the start platform, P_1..P_R are the run-up touchdowns, then one per stepping stone,
-    then ``n_goal`` on the goal platform.
+    Footholds P_0..P_S (P_l is the stance of step l, P_S the final touchdown): ``stones[j]`` is the
+    index into ``Terrain.stones`` of the stone under P_j: 0 the start platform (P_0, the initial
+    stance, and the run-up touchdowns), then the selected stepping stones (some may be skipped),
+    then ``n_terrain_stones - 1``, the goal platform. Step l has ``knots[l]`` sampling intervals.
     """
 
-    n_runup: int
-    n_stones: int
-    n_goal: int
+    stones: tuple[int, ...]
+    knots: tuple[int, ...]
+    n_terrain_stones: int
     first_stance_leg: int = 0
+
+    def __post_init__(self) -> None:
+        if len(self.stones) != len(self.knots) + 1 or not self.knots:
+            raise ValueError(f"{len(self.stones)} footholds for {len(self.knots)} steps")
+        if list(self.stones) != sorted(self.stones) or self.stones[0] != 0:
+            raise ValueError(f"footholds' stones must start on the platform and go forward: {self.stones}")
 
     @property
     def n_steps(self) -> int:
-        return self.n_runup + self.n_stones + self.n_goal
+        return len(self.knots)
 
     @property
     def n_intervals(self) -> int:
-        return KNOTS_PER_STEP * self.n_steps
+        return sum(self.knots)
+
+    @property
+    def n_runup(self) -> int:
+        """Touchdowns on the start platform after the initial stance."""
+        return self.stones.count(0) - 1
+
+    @property
+    def n_goal(self) -> int:
+        return self.stones.count(self.n_terrain_stones - 1)
+
+    def step_start(self, l: int) -> int:
+        """Knot at which step l starts (l = S: the final touchdown)."""
+        return sum(self.knots[:l])
+
+    def interval_steps(self) -> list[int]:
+        """The step each interval k = 0..N-1 belongs to."""
+        return [l for l, n in enumerate(self.knots) for _ in range(n)]
 
     def stance_leg(self, step: int) -> int:
         return (self.first_stance_leg + step) % 2
 
     def foothold_kind(self, j: int) -> str:
         """'start', 'stone' or 'goal' for foothold P_j, j = 0..S."""
-        if j <= self.n_runup:
+        i = self.stones[j]
+        if i == 0:
             return "start"
-        if j <= self.n_runup + self.n_stones:
-            return "stone"
-        return "goal"
+        if i == self.n_terrain_stones - 1:
+            return "goal"
+        return "stone"
 
-    def foothold_stone(self, j: int, n_terrain_stones: int) -> int:
+    def foothold_stone(self, j: int) -> int:
         """Index into ``Terrain.stones`` of the stone under foothold P_j."""
-        kind = self.foothold_kind(j)
-        if kind == "start":
-            return 0
-        if kind == "stone":
-            return j - self.n_runup
-        return n_terrain_stones - 1
+        return self.stones[j]
 
-
-def gait_layout(terrain: Terrain, options: TrajOptOptions) -> GaitLayout:
-    """Number of run-up and goal steps for a course (see ``TrajOptOptions.runup_steps``)."""
-    stones = terrain.stepping_stones
-    if options.runup_steps is not None:
-        n_runup = options.runup_steps
-    else:
-        first_x = stones[0].x if stones else terrain.goal.x_min + options.limits.heel_m
-        distance = first_x - terrain.start_foot_x
-        n_runup = max(options.min_runup_steps, math.ceil(distance / options.runup_step_m) - 1)
-    return GaitLayout(n_runup, len(stones), options.goal_steps, options.first_stance_leg)

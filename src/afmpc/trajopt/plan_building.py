@@ -3,29 +3,47 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from afmpc.contact import KNOTS_PER_STEP
 from afmpc.plan import Plan, SolverReport
 from afmpc.terrain import Terrain
 
 if TYPE_CHECKING:
+    from afmpc.trajopt.footsteps import FootstepSelection
     from afmpc.trajopt.nlp import TrajOptProblem
 
 
-def to_plan(problem: TrajOptProblem, w: np.ndarray, course: Terrain, report: SolverReport) -> Plan:
-    """The plan of decision vector ``w``; ``course`` is stored as the terrain file's contents."""
-    lay, K = problem.layout, KNOTS_PER_STEP
+def to_plan(
+    problem: TrajOptProblem,
+    w: np.ndarray,
+    course: Terrain,
+    report: SolverReport,
+    selection: FootstepSelection,
+) -> Plan:
+    """The plan of decision vector ``w``; ``course`` is stored as the terrain file's contents; the
+    report gets the speed reached at the first stepping stone and where the profile reaches the
+    command (``SolverReport.first_stone_speed_mps``, ``full_speed_stone``)."""
+    lay = problem.layout
     N, S = lay.n_intervals, problem.n_steps
     v = problem.index.unpack(w)
-    dt = np.repeat(v["step_dt"], K)
+    dt = np.repeat(v["step_dt"], lay.knots)
     t = np.concatenate([[0.0], np.cumsum(dt)])
     contact = np.zeros((N + 1, 2), dtype=np.int8)
-    for l in range(S + 1):
-        contact[K * l : K * l + K, lay.stance_leg(l)] = 1
-    n_all = len(course.stones)
+    for l in range(S):
+        contact[lay.step_start(l) : lay.step_start(l + 1), lay.stance_leg(l)] = 1
+    contact[N, lay.stance_leg(S)] = 1
+    first = next((j for j in range(S + 1) if lay.foothold_kind(j) == "stone"), None)
+    first_speed = float(v["x"][lay.step_start(first), 9]) if first is not None else float("nan")
+    profile = selection.profile
+    full = next(
+        (lay.foothold_stone(j) for j, x in enumerate(selection.foothold_x)
+         if profile.speed_at(float(x)) >= profile.speed_mps * (1.0 - 1e-9)),
+        -1,
+    )
+    report = replace(report, first_stone_speed_mps=first_speed, full_speed_stone=full)
     return Plan(
         t=t,
         dt=dt,
@@ -36,14 +54,13 @@ def to_plan(problem: TrajOptProblem, w: np.ndarray, course: Terrain, report: Sol
         contact=contact,
         step_dt=v["step_dt"],
         step_stance=np.array([lay.stance_leg(l) for l in range(S)], dtype=np.int64),
-        step_stone=np.array(
-            [lay.foothold_stone(l, n_all) for l in range(S + 1)], dtype=np.int64
-        ),
+        step_stone=np.array([lay.foothold_stone(l) for l in range(S + 1)], dtype=np.int64),
         mass_kg=float(problem.params.mass_kg),
         inertia=np.array(problem.params.inertia_body, float),
         gravity=np.array(problem.params.gravity, float),
         speed_mps=float(problem.options.speed_mps),
         terrain_json=json.dumps(course.to_dict()),
         report=report,
+        step_knots=np.array(lay.knots, dtype=np.int64),
     )
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 from afmpc.plan import Plan
 from afmpc.terrain import Terrain
 from afmpc.trajopt.cache import DEFAULT_CACHE, ProblemCache
-from afmpc.trajopt.feasibility import check_feasibility
+from afmpc.trajopt.footsteps import select_footsteps
 from afmpc.trajopt.nlp import TrajOptProblem
-from afmpc.trajopt.options import GaitLayout, TrajOptOptions, gait_layout
+from afmpc.trajopt.options import GaitLayout, TrajOptOptions
 
 
 def build_problem(
@@ -17,10 +17,19 @@ def build_problem(
     return (cache if cache is not None else DEFAULT_CACHE).problem(layout, options)
 
 
+def gait_layout(
+    terrain: Terrain, options: TrajOptOptions, cache: ProblemCache | None = None
+) -> GaitLayout:
+    """The footstep selection's layout for a (nominal) course (:func:`.footsteps.select_footsteps`)
+    with the nominal CoM height of ``cache``'s robot (default: the shared cache)."""
+    model = (cache if cache is not None else DEFAULT_CACHE).model
+    return select_footsteps(terrain, options, model.nominal_com_height_m()).layout
+
+
 def plan_trajectory(
     terrain: Terrain, options: TrajOptOptions | None = None, cache: ProblemCache | None = None
 ) -> Plan:
-    """Plan a course: its nominal map, the feasibility check, the (cached) NLP, IPOPT.
+    """Plan a course: its nominal map, the footstep selection, the (cached) NLP, IPOPT.
 
     Args:
         terrain: the course as loaded from its file (perturbed stones); the planner only sees
@@ -29,12 +38,12 @@ def plan_trajectory(
         cache: where built NLPs are kept (None: the shared :data:`DEFAULT_CACHE`).
 
     Raises:
-        InfeasiblePlanError: a gap no period in the dt bounds covers (names the stone).
+        InfeasiblePlanError: no feasible sequence of steps crosses the course (names the stone).
         SolverError: IPOPT did not converge (its status).
     """
     options = options if options is not None else TrajOptOptions()
     nominal = terrain.nominal(options.nominal_stone_size_x_m)
-    layout = gait_layout(nominal, options)
-    check_feasibility(nominal, options, layout)
-    problem = build_problem(layout, options, cache)
-    return problem.solve(nominal, course=terrain)
+    cache = cache if cache is not None else DEFAULT_CACHE
+    selection = select_footsteps(nominal, options, cache.model.nominal_com_height_m())
+    problem = build_problem(selection.layout, options, cache)
+    return problem.solve(nominal, course=terrain, selection=selection)

@@ -1,0 +1,227 @@
+"""Footstep selection before the NLP: the speed profile, which stones to step on, the run-up, the
+knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
+
+* Speed profile (:class:`SpeedProfile`): from rest the speed rises at the fastest rate a linear
+  inverted pendulum of the nominal CoM height h allows, a = (g / h) (d_max - d_min), the CoM's
+  acceleration with its projection at one end of the platform's centre-of-pressure range and the
+  centre of pressure at the other (``ContactLimits.cop_interval``), until the command. Where the
+  start platform is too short for that, the profile keeps accelerating over the stones.
+* Selection (:func:`select_footsteps`): a shortest path over the stepping stones, the start
+  platform's usable front edge and the goal platform's rear edge. A step between two stones is
+  allowed by :func:`afmpc.trajopt.feasibility.step_violation` at the profile's speed there; the
+  path steps on as many stones as it can (each skipped stone costs more than any period) and then
+  keeps every step's period nearest the middle of its allowed range (sum of log(T / T_mid)^2).
+* Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least
+  ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run the longer of
+  the paper's longest step (5 ``DT_MAX_S``) and the median period of the stone steps: the run-up
+  walks the rhythm of the stones it leads to.
+* Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
+  stays in [DT_MIN_S, DT_MAX_S] with one dt per step.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, knots_for_period
+from afmpc.dynamics import GRAVITY
+from afmpc.errors import InfeasiblePlanError
+from afmpc.terrain import Terrain
+from afmpc.trajopt.feasibility import check_platforms, step_violation
+from afmpc.trajopt.options import GaitLayout, TrajOptOptions
+
+#: Cost of one skipped stone in the selection, above any sum of period terms (lexicographic).
+_SKIP_COST = 1e6
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Forward speed from rest at constant acceleration up to the command, along the course.
+
+    Attributes:
+        speed_mps: the command [m/s]. accel_mps2: the acceleration [m/s^2].
+        x0_m: where the profile starts at rest (the start feet) [m].
+    """
+
+    speed_mps: float
+    accel_mps2: float
+    x0_m: float
+
+    @property
+    def ramp_s(self) -> float:
+        """Time to reach the command [s]."""
+        return self.speed_mps / self.accel_mps2
+
+    @property
+    def ramp_m(self) -> float:
+        """Distance to reach the command [m]."""
+        return 0.5 * self.speed_mps * self.ramp_s
+
+    def time_at(self, x_m: float) -> float:
+        """Time the profile passes x [s]."""
+        s = max(x_m - self.x0_m, 0.0)
+        if s <= self.ramp_m:
+            return math.sqrt(2.0 * s / self.accel_mps2)
+        return self.ramp_s + (s - self.ramp_m) / self.speed_mps
+
+    def speed_at_time(self, t_s: np.ndarray | float) -> np.ndarray:
+        """Speed at time t [m/s]."""
+        return np.minimum(self.speed_mps, self.accel_mps2 * np.maximum(t_s, 0.0))
+
+    def position_at_time(self, t_s: float) -> float:
+        """Position at time t [m]."""
+        t = max(t_s, 0.0)
+        if t <= self.ramp_s:
+            return self.x0_m + 0.5 * self.accel_mps2 * t * t
+        return self.x0_m + self.ramp_m + self.speed_mps * (t - self.ramp_s)
+
+    def speed_at(self, x_m: float) -> float:
+        """Speed at x [m/s]."""
+        return float(self.speed_at_time(self.time_at(x_m)))
+
+
+def speed_profile(terrain: Terrain, options: TrajOptOptions, com_height_m: float) -> SpeedProfile:
+    """The fastest rise to the command the pendulum's centre-of-pressure range allows (module doc)."""
+    d_min, d_max = options.limits.cop_interval()
+    accel = float(-GRAVITY[2]) / com_height_m * (d_max - d_min)
+    return SpeedProfile(options.speed_mps, accel, terrain.start_foot_x)
+
+
+@dataclass(frozen=True)
+class FootstepSelection:
+    """The selection's result: the NLP's layout and the guesses that go with it.
+
+    Attributes:
+        layout: footholds' stones and knots per step.
+        foothold_x: (S+1,) estimated foothold x positions [m] (platform footholds: where the
+            profile is at the step's end; stones: their foothold).
+        periods_s: (S,) estimated step periods [s].
+        profile: the speed profile.
+    """
+
+    layout: GaitLayout
+    foothold_x: np.ndarray
+    periods_s: np.ndarray
+    profile: SpeedProfile
+
+    def knot_times(self) -> np.ndarray:
+        """(N+1,) estimated knot times [s]."""
+        dt = np.repeat(self.periods_s / np.asarray(self.layout.knots), self.layout.knots)
+        return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+@dataclass(frozen=True)
+class _Node:
+    """A candidate foothold: its stone, foot-centre x [m], and whether it is free (a platform or a
+    stone that holds the whole foot: anywhere on it) or fixed (a stepping stone's centre)."""
+
+    stone: int
+    x: float
+    free: bool
+
+
+def _nodes(terrain: Terrain, options: TrajOptOptions) -> list[_Node]:
+    """The start platform's usable front edge; per stepping stone its centre foothold, or, on a
+    stone long enough for the whole foot and margins, its usable rear and front ends (one step or
+    two on it); the goal platform's usable rear edge."""
+    o = options
+    heel, toe, margin = o.limits.heel_m, o.limits.toe_m, o.foot_margin_m
+    last = len(terrain.stones) - 1
+    nodes = [_Node(0, terrain.start.x_max - toe - margin, True)]
+    for i in range(1, last):
+        s = terrain.stones[i]
+        rear, front = s.x_min + heel + margin, s.x_max - toe - margin
+        if front > rear:
+            nodes += [_Node(i, rear, True), _Node(i, front, True)]
+        else:
+            nodes.append(_Node(i, s.x - o.stone_offset_m, False))
+    nodes.append(_Node(last, terrain.goal.x_min + heel + margin, True))
+    return nodes
+
+
+def _select_stones(
+    terrain: Terrain, options: TrajOptOptions, profile: SpeedProfile
+) -> list[tuple[int, float]]:
+    """(stone, foothold x) of the footholds between the platforms, in order (the shortest path of
+    the module doc)."""
+    o = options
+    nodes = _nodes(terrain, o)
+    times = [profile.time_at(n.x) for n in nodes]
+    t_lo, t_hi = step_period_range(o)
+    t_mid = math.sqrt(t_lo * t_hi)
+    best = np.full(len(nodes), np.inf)
+    prev = np.full(len(nodes), -1)
+    best[0] = 0.0
+
+    def violation(i: int, j: int) -> str | None:
+        a, b = nodes[i], nodes[j]
+        free = a.free or b.free
+        return step_violation(o, terrain, a.stone, b.stone, b.x - a.x, times[j] - times[i], free)
+
+    for j in range(1, len(nodes)):
+        for i in range(j):
+            if not np.isfinite(best[i]) or nodes[j].x <= nodes[i].x or violation(i, j) is not None:
+                continue
+            period = times[j] - times[i]
+            fixed = not (nodes[i].free or nodes[j].free)  # else the NLP chooses the period
+            skipped = nodes[j].stone - nodes[i].stone - 1
+            cost = best[i] + _SKIP_COST * skipped + (math.log(period / t_mid) ** 2 if fixed else 0.0)
+            if cost < best[j]:
+                best[j], prev[j] = cost, i
+    if not np.isfinite(best[-1]):
+        # name the first stone past the farthest reachable foothold, and why it is out of reach
+        r = max(k for k in range(len(nodes)) if np.isfinite(best[k]))
+        j = next(k for k in range(r, len(nodes)) if nodes[k].stone > nodes[r].stone)
+        raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j)}")
+    path, j = [], prev[-1]
+    while j > 0:
+        path.append((nodes[j].stone, nodes[j].x))
+        j = prev[j]
+    return path[::-1]
+
+
+def step_period_range(options: TrajOptOptions) -> tuple[float, float]:
+    """Shortest and longest single-support period of a step [s]."""
+    return KNOTS_PER_STEP * DT_MIN_S, options.max_step_period_s
+
+
+def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: float) -> FootstepSelection:
+    """Stones, run-up, goal steps and knots for a (nominal) course; see the module doc.
+
+    Raises:
+        InfeasiblePlanError: no sequence of feasible steps crosses the course (names the stone).
+    """
+    o = options
+    check_platforms(terrain, o)
+    profile = speed_profile(terrain, o, com_height_m)
+    chosen = _select_stones(terrain, o, profile)
+    goal_index = len(terrain.stones) - 1
+    goal_rear = terrain.goal.x_min + o.limits.heel_m + o.foot_margin_m
+    stone_x = [x for _, x in chosen]
+    first_x = stone_x[0] if stone_x else goal_rear
+    stone_T = [profile.time_at(b) - profile.time_at(a) for a, b in itertools.pairwise(stone_x)]
+    t_run = max(KNOTS_PER_STEP * DT_MAX_S, float(np.median(stone_T)) if stone_T else 0.0)
+    t_first = profile.time_at(first_x)
+    if o.runup_steps is not None:
+        n_runup = o.runup_steps
+    else:
+        n_runup = max(o.min_runup_steps, math.ceil(t_first / t_run - 1e-9) - 1)
+    # run-up footholds where the profile is at equal times, then the stones, then the goal steps
+    runup_x = [profile.position_at_time(t_first * j / (n_runup + 1)) for j in range(n_runup + 1)]
+    x = list(runup_x) + stone_x
+    last = x[-1]
+    v_goal = profile.speed_at(goal_rear)
+    goal_front = terrain.goal.x_max - o.limits.toe_m - o.foot_margin_m
+    goal_len = min(v_goal * t_run, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
+    x += [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
+    x_arr = np.array(x)
+    periods = np.diff([profile.time_at(xi) for xi in x_arr])
+    periods = np.clip(periods, *step_period_range(o))
+    stones = (0,) * (n_runup + 1) + tuple(i for i, _ in chosen) + (goal_index,) * o.goal_steps
+    knots = tuple(knots_for_period(T) for T in periods)
+    layout = GaitLayout(stones, knots, len(terrain.stones), o.first_stance_leg)
+    return FootstepSelection(layout, x_arr, periods, profile)

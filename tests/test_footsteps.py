@@ -1,0 +1,113 @@
+"""Footstep selection before the NLP: the speed profile, stones skipped or stepped on twice, the
+run-up count, knots per step, and the one-line error naming the stone (no solver runs here)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, knots_for_period
+from afmpc.dynamics import GRAVITY
+from afmpc.errors import InfeasiblePlanError
+from afmpc.terrain import Stone, Terrain
+from afmpc.trajopt import TrajOptOptions, select_footsteps, speed_profile
+
+H = 0.55  # a CoM height [m]; the selection takes it as an argument
+
+
+def course(xs: list[float], sizes: list[float] | None = None, start_m: float = 1.6) -> Terrain:
+    """Stones at centres ``xs`` (lengths ``sizes``, default 0.07 m) between a start platform of
+    ``start_m`` (feet 0.2 m from its rear edge, at x = 0) and a 1.2 m goal 0.24 m past the last."""
+    start = Stone(x=-0.2 + start_m / 2, top=0.0, size_x=start_m, size_y=1.0, shape="flat")
+    sizes = sizes if sizes is not None else [0.07] * len(xs)
+    stones = [Stone(x=x, top=0.0, size_x=s, size_y=0.6, shape="flat") for x, s in zip(xs, sizes, strict=True)]
+    goal_rear = xs[-1] + sizes[-1] / 2 + 0.2
+    goal = Stone(x=goal_rear + 0.6, top=0.0, size_x=1.2, size_y=1.0, shape="flat")
+    return Terrain((start, *stones, goal))
+
+
+def stepping_stones(selection) -> list[int]:
+    last = selection.layout.n_terrain_stones - 1
+    return [i for i in selection.layout.stones if 0 < i < last]
+
+
+def equal_gaps(gap: float, n: int = 5, start_m: float = 1.6) -> list[float]:
+    first = -0.2 + start_m - 0.035 + gap
+    return [first + gap * i for i in range(n)]
+
+
+def test_speed_profile_rises_at_the_pendulums_limit():
+    o = TrajOptOptions(speed_mps=1.5)
+    p = speed_profile(course(equal_gaps(0.2)), o, H)
+    d_min, d_max = o.limits.cop_interval()
+    assert p.accel_mps2 == pytest.approx(-GRAVITY[2] / H * (d_max - d_min))
+    assert p.speed_at(p.x0_m) == 0.0 and p.speed_at(p.x0_m + p.ramp_m + 0.1) == pytest.approx(1.5)
+    for t in (0.3, 0.7, 2.0):
+        assert p.time_at(p.position_at_time(t)) == pytest.approx(t)
+
+
+def test_every_stone_in_order_when_every_gap_is_feasible():
+    terrain = course(equal_gaps(0.22))
+    sel = select_footsteps(terrain, TrajOptOptions(speed_mps=1.5), H)
+    assert stepping_stones(sel) == [1, 2, 3, 4, 5]
+    assert sel.layout.knots == (KNOTS_PER_STEP,) * sel.layout.n_steps  # the paper's gait at 1.5 m/s
+
+
+def test_a_stone_too_close_to_the_last_is_skipped():
+    # at 2 m/s a 0.08 m step would take 0.04 s, shorter than any 5-knot step: one of the pair is skipped
+    xs = equal_gaps(0.22)
+    xs = xs[:3] + [xs[2] + 0.08] + [x + 0.08 for x in xs[3:]]
+    sel = select_footsteps(course(xs), TrajOptOptions(speed_mps=2.0), H)
+    on = stepping_stones(sel)
+    assert len(on) == 5 and len(set(on) & {3, 4}) == 1  # one of the close pair, every other stone
+    assert set(on) >= {1, 2, 5, 6}
+
+
+def test_a_long_stone_takes_two_steps():
+    # a 0.5 m stone: at 0.5 m/s its usable 0.37 m would be a 0.74 s step, so the foot lands on its
+    # rear and its front end; the 0.07 m stones around it take one step each
+    xs = [1.6, 2.05, 2.5]
+    sel = select_footsteps(course(xs, [0.07, 0.5, 0.07]), TrajOptOptions(speed_mps=0.5), H)
+    assert stepping_stones(sel) == [1, 2, 2, 3]
+    j = sel.layout.stones.index(2)
+    long = course(xs, [0.07, 0.5, 0.07]).stones[2]
+    assert long.x_min < sel.foothold_x[j] < sel.foothold_x[j + 1] < long.x_max
+
+
+def test_slow_steps_get_more_knots_with_dt_in_bounds():
+    sel = select_footsteps(course(equal_gaps(0.3)), TrajOptOptions(speed_mps=0.5), H)
+    knots = np.asarray(sel.layout.knots)
+    assert knots.max() > KNOTS_PER_STEP
+    dt = sel.periods_s / knots
+    assert np.all(dt >= DT_MIN_S - 1e-12) and np.all(dt <= DT_MAX_S + 1e-12)
+    assert all(k == knots_for_period(T) for k, T in zip(knots, sel.periods_s, strict=True))
+    assert knots_for_period(0.6) == 12 and knots_for_period(0.25) == KNOTS_PER_STEP
+
+
+@pytest.mark.parametrize("speed", [0.5, 1.5])
+def test_runup_count_follows_the_platform_length_and_the_speed(speed):
+    o = TrajOptOptions(speed_mps=speed)
+    counts = []
+    for start_m in (0.8, 1.2, 1.6, 2.4):
+        sel = select_footsteps(course(equal_gaps(0.22, start_m=start_m), start_m=start_m), o, H)
+        counts.append(sel.layout.n_runup)
+        # the rule: ceil(t_D / T_run) - 1 with t_D the profile's time to the first stone
+        first = sel.foothold_x[sel.layout.n_runup + 1]
+        t_d = sel.profile.time_at(first)
+        on_stones = sel.foothold_x[sel.layout.n_runup + 1 : -o.goal_steps]
+        stone_periods = np.diff([sel.profile.time_at(x) for x in on_stones])
+        t_run = max(KNOTS_PER_STEP * DT_MAX_S, float(np.median(stone_periods)))
+        assert sel.layout.n_runup == max(o.min_runup_steps, math.ceil(t_d / t_run - 1e-9) - 1)
+    assert counts == sorted(counts) and counts[-1] > counts[0]
+    if speed == 0.5:  # slower: longer to cross the same platform, so more run-up steps
+        fast = select_footsteps(course(equal_gaps(0.22)), TrajOptOptions(speed_mps=1.5), H)
+        assert counts[2] > fast.layout.n_runup
+
+
+def test_no_feasible_sequence_names_the_stone():
+    xs = equal_gaps(0.24)
+    xs = xs[:3] + [x + 0.4 for x in xs[3:]]  # stone 4 is 0.64 m past stone 3, beyond the leg
+    with pytest.raises(InfeasiblePlanError, match=r"^stone 4: 0\.640 m from stone 3, longer than any step"):
+        select_footsteps(course(xs), TrajOptOptions(speed_mps=1.5), H)
