@@ -4,9 +4,11 @@ tests run is built here, from the same options, so a benchmark measures the cont
 Walking modes (the paper's three cases):
 
 * ``fixed``: the same sampling time every step (0.03 s, a 0.3 s gait cycle), footholds from the
-  inverted-pendulum policy (case 1);
+  inverted-pendulum policy (case 1); at a speed where the paper's five-knot step at DT_MAX_S is
+  shorter than the course's mean stone gap, more knots per step (:func:`fixed_step_knots`);
 * ``manual``: adaptive frequency with periods picked step by step from the stone ahead, gap / speed
-  clipped to the dt bounds, footholds still from the policy (case 2);
+  with the fewest knots that keep dt <= DT_MAX_S (:func:`afmpc.contact.knots_for_period`), clipped
+  to the dt bounds, footholds still from the policy (case 2);
 * ``optimized``: the trajectory optimization's plan on the nominal map, tracked by the MPC (its dt
   sequence and CoM path), the swing legs (its footholds) and the WBC (its 1 kHz CoM path) (case 3).
 
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, MAX_STEP_PERIOD_S, knots_for_period
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.dynamics import SrbParams
 from afmpc.errors import ConfigError
@@ -148,9 +150,10 @@ class ManualPeriods:
     """Case 2: at each step's start, the period is the gap to the stone ahead over the speed.
 
     The stone ahead of the stance foot is the first stepping stone (or the goal platform) whose
-    centre lies at least ``min_step_m`` ahead; while it is farther than one longest step the run-up
-    keeps the fixed period. Future steps get the periods of the following gaps, so the MPC horizon
-    sees them.
+    centre lies at least ``min_step_m`` ahead; while it is farther than one longest step (speed x
+    ``MAX_STEP_PERIOD_S``) the run-up keeps the fixed period. A step of period T = gap / speed has
+    K = :func:`afmpc.contact.knots_for_period` (T) samples of dt = T / K, the planner's rule. Future
+    steps get the periods of the following gaps, so the MPC horizon sees them.
     """
 
     def __init__(self, terrain: Terrain, speed_mps: float, run_up_dt_s: float, min_step_m: float = 0.08):
@@ -161,20 +164,22 @@ class ManualPeriods:
         self.min_step = min_step_m
         self._last_step = -1
 
-    def periods_from(self, x_stance: float, n: int) -> list[float]:
-        """dt of the next ``n`` steps for a stance foot at ``x_stance``."""
+    def periods_from(self, x_stance: float, n: int, run_up_knots: int) -> list[tuple[float, int]]:
+        """(dt, knots) of the next ``n`` steps for a stance foot at ``x_stance``; the run-up's steps
+        keep ``run_up_knots``."""
         out, x = [], x_stance
-        max_step = self.speed * KNOTS_PER_STEP * DT_MAX_S
+        max_step = self.speed * MAX_STEP_PERIOD_S
         for _ in range(n):
             ahead = self.targets[self.targets > x + self.min_step]
             if ahead.size == 0 or ahead[0] - x > max_step:
-                dt = self.run_up_dt
-                x += self.speed * KNOTS_PER_STEP * dt
+                dt, knots = self.run_up_dt, run_up_knots
+                x += self.speed * knots * dt
             else:
-                gap = ahead[0] - x
-                dt = float(np.clip(gap / self.speed / KNOTS_PER_STEP, DT_MIN_S, DT_MAX_S))
+                period = (ahead[0] - x) / self.speed
+                knots = knots_for_period(period)
+                dt = float(np.clip(period / knots, DT_MIN_S, DT_MAX_S))
                 x = ahead[0]
-            out.append(dt)
+            out.append((dt, knots))
         return out
 
     def __call__(self, sim, ctl: LocomotionController) -> None:
@@ -189,9 +194,24 @@ class ManualPeriods:
         j = phase.step_index
         if j >= len(old):
             return
-        new_dt = self.periods_from(x_stance, len(old) - j)
-        steps = list(old[:j]) + [replace(s, dt_s=dt) for s, dt in zip(old[j:], new_dt, strict=True)]
+        new = self.periods_from(x_stance, len(old) - j, old[-1].n_samples)
+        steps = list(old[:j]) + [
+            replace(s, dt_s=dt, n_samples=knots) for s, (dt, knots) in zip(old[j:], new, strict=True)
+        ]
         ctl.set_schedule(GaitSchedule(steps))
+
+
+def fixed_step_knots(course: Terrain, speed_mps: float, dt_s: float) -> int:
+    """Samples per step of the fixed mode: :data:`KNOTS_PER_STEP`, unless the course's mean
+    centre distance between consecutive stones (platform edges included, as the generator draws
+    them) exceeds what five samples of DT_MAX_S cover at the speed; then the fewest samples of
+    ``dt_s`` whose step covers it (the manual mode's and the planner's rule at the fixed dt)."""
+    nominal = course.nominal()
+    xs = [nominal.start.x_max] + [s.x for s in nominal.stepping_stones] + [nominal.goal.x_min]
+    mean_gap = float(np.mean(np.diff(xs)))
+    if mean_gap <= speed_mps * KNOTS_PER_STEP * DT_MAX_S:
+        return KNOTS_PER_STEP
+    return max(KNOTS_PER_STEP, int(np.ceil(mean_gap / speed_mps / dt_s - 1e-9)))
 
 
 def policy_controller(
@@ -204,12 +224,19 @@ def policy_controller(
     """The fixed and manual modes' loop: a speed command (ramped up after a settle phase) and the
     inverted-pendulum foothold policy with the swing config's feedback gain.
 
-    ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout).
+    ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout);
+    every step has :func:`fixed_step_knots` samples.
     """
+    knots = fixed_step_knots(course, options.speed_mps, options.fixed_dt_s)
     if step_dt_s is None:
-        n_steps = int(options.time_limit_s / (KNOTS_PER_STEP * DT_MIN_S)) + 10
+        n_steps = int(options.time_limit_s / (knots * DT_MIN_S)) + 10
         step_dt_s = [options.fixed_dt_s] * n_steps
-    schedule = GaitSchedule.walking(step_dt_s, settle_s=options.settle_s, settle_dt_s=options.fixed_dt_s)
+    schedule = GaitSchedule.walking(
+        step_dt_s,
+        settle_s=options.settle_s,
+        settle_dt_s=options.fixed_dt_s,
+        n_samples=[knots] * len(step_dt_s),
+    )
     profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=options.ramp_s)
     ref = VelocityReference(
         robot,
