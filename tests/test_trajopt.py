@@ -27,7 +27,7 @@ from afmpc.dynamics import (
     moment_index,
 )
 from afmpc.errors import ConfigError, InfeasiblePlanError, SolverError
-from afmpc.terrain import Stone, Terrain, generate_course
+from afmpc.terrain import CourseParams, Stone, Terrain, generate_course
 from afmpc.trajopt import (
     KNOTS_PER_STEP,
     LegKinematics,
@@ -301,6 +301,23 @@ def test_slow_walk_over_wide_gaps_takes_longer_steps():
     assert len(on_stones) == 4 and np.all(p.step_knots[on_stones] > K)
     assert np.all(p.step_periods[on_stones] > K * DT_MAX_S)
     assert reintegration_error(p) < 1e-6
+
+
+def test_short_runup_accelerates_over_the_stones():
+    """A 0.8 m start platform at 2 m/s: the profile (1.5 m/s^2) needs 1.3 m, so the plan reaches the
+    command over the stones, says the speed it has at the first stone, and ends at the command."""
+    terrain = generate_course(3, 6, CourseParams(start_length_m=0.8))
+    options = TrajOptOptions(speed_mps=2.0)
+    p = plan_trajectory(terrain, options)
+    r = p.report
+    assert r.success
+    first = next(l for l in range(p.n_steps + 1) if 0 < p.step_stone[l] < len(terrain.stones) - 1)
+    assert r.first_stone_speed_mps == pytest.approx(p.x[p.step_start_knots[first], 9])
+    assert r.first_stone_speed_mps < 0.85 * options.speed_mps
+    assert 0 < r.full_speed_stone < len(terrain.stones) - 1
+    assert p.x[-1, 9] == pytest.approx(options.speed_mps, abs=1e-6)
+    longer = plan_trajectory(generate_course(3, 6), options)
+    assert longer.report.full_speed_stone == 0 and longer.n_steps > p.n_steps  # a longer run-up
 
 
 # ------------------------------------------------------------------ errors

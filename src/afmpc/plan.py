@@ -57,8 +57,9 @@ class SolverReport:
         first_stone_speed_mps: the plan's forward speed at the touchdown on the first stepping
             stone [m/s] (nan: no stepping stone); below the command where the run-up is too short
             to reach it, and the plan accelerates over the stones.
-        full_speed_stone: the stone (index into the course's stones) of the first foothold the
-            plan's speed profile reaches the command at: 0 on the start platform, -1 never.
+        full_speed_stone: where the plan's speed profile reaches the command: 0 by the touchdown
+            on the first stepping stone, else the stone (index into the course's stones) of the
+            first foothold at or past that point, -1 never.
     """
 
     solver: str = "ipopt"

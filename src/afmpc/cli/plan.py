@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"step periods [s]: {periods}")
     print(f"knots per step: {' '.join(str(int(n)) for n in plan.step_knots)}")
     print(f"footholds' stones: {' '.join(str(int(i)) for i in plan.step_stone)}")
-    where = {0: "on the start platform", -1: "nowhere (the course is too short)"}
+    where = {0: "by the first stone", -1: "nowhere (the course is too short)"}
     print(f"speed at the first stone {r.first_stone_speed_mps:.3f} m/s; the command is reached "
           f"{where.get(r.full_speed_stone, f'at stone {r.full_speed_stone}')}")
     print(f"worst constraint violation: {r.max_violation:.2e}")

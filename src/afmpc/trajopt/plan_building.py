@@ -37,12 +37,12 @@ def to_plan(
     contact[N, lay.stance_leg(S)] = 1
     first = next((j for j in range(S + 1) if lay.foothold_kind(j) == "stone"), None)
     first_speed = float(v["x"][lay.step_start(first), 9]) if first is not None else float("nan")
-    profile = selection.profile
-    full = next(
-        (lay.foothold_stone(j) for j, x in enumerate(selection.foothold_x)
-         if profile.speed_at(float(x)) >= profile.speed_mps * (1.0 - 1e-9)),
-        -1,
-    )
+    # where the speed profile reaches the command: 0 by the first stepping stone's touchdown
+    ramp_end = selection.profile.x0_m + selection.profile.ramp_m
+    reached = [j for j, x in enumerate(selection.foothold_x) if x >= ramp_end - 1e-9]
+    full = -1
+    if reached:
+        full = 0 if first is None or reached[0] <= first else lay.foothold_stone(reached[0])
     report = replace(report, first_stone_speed_mps=first_speed, full_speed_stone=full)
     return Plan(
         t=t,
