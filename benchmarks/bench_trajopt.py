@@ -66,7 +66,7 @@ def run_case(n_stones: int, seeds: int, options: TrajOptOptions) -> dict:
             "max_violation": r.max_violation,
             "steps": plan.n_steps,
             "intervals": plan.n_intervals,
-            "step_period_range_s": [float(5 * plan.step_dt.min()), float(5 * plan.step_dt.max())],
+            "step_period_range_s": [float(plan.step_periods.min()), float(plan.step_periods.max())],
         })
     ok = [c for c in courses if c["converged"]]
     solve = [c["solve_s"] for c in ok]
