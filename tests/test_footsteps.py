@@ -96,9 +96,7 @@ def test_runup_count_follows_the_platform_length_and_the_speed(speed):
         # the rule: ceil(t_D / T_run) - 1 with t_D the profile's time to the first stone
         first = sel.foothold_x[sel.layout.n_runup + 1]
         t_d = sel.profile.time_at(first)
-        on_stones = sel.foothold_x[sel.layout.n_runup + 1 : -o.goal_steps]
-        stone_periods = np.diff([sel.profile.time_at(x) for x in on_stones])
-        t_run = max(KNOTS_PER_STEP * DT_MAX_S, float(np.median(stone_periods)))
+        t_run = KNOTS_PER_STEP * DT_MAX_S
         assert sel.layout.n_runup == max(o.min_runup_steps, math.ceil(t_d / t_run - 1e-9) - 1)
     assert counts == sorted(counts) and counts[-1] > counts[0]
     if speed == 0.5:  # slower: longer to cross the same platform, so more run-up steps

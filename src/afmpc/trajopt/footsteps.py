@@ -12,16 +12,17 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   path steps on as many stones as it can (each skipped stone costs more than any period) and then
   keeps every step's period nearest the middle of its allowed range (sum of log(T / T_mid)^2).
 * Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least
-  ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run the longer of
-  the paper's longest step (5 ``DT_MAX_S``) and the median period of the stone steps: the run-up
-  walks the rhythm of the stones it leads to.
+  ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run = 5
+  ``DT_MAX_S``, the paper's longest step (0.25 s: the count of the former 0.25 m run-up steps at
+  1.5 m/s). Run-up steps at the stones' rhythm instead (0.3-0.4 s at 0.5 m/s) started from rest in
+  single support with a lateral fall the robot did not follow: on seeds 6000-6009 at 0.5 m/s all
+  10 fell on the start platform at 0.9 s; with 0.25 s steps seed 6000 walked the platform.
 * Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
   stays in [DT_MIN_S, DT_MAX_S] with one dt per step.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -203,8 +204,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     goal_rear = terrain.goal.x_min + o.limits.heel_m + o.foot_margin_m
     stone_x = [x for _, x in chosen]
     first_x = stone_x[0] if stone_x else goal_rear
-    stone_T = [profile.time_at(b) - profile.time_at(a) for a, b in itertools.pairwise(stone_x)]
-    t_run = max(KNOTS_PER_STEP * DT_MAX_S, float(np.median(stone_T)) if stone_T else 0.0)
+    t_run = KNOTS_PER_STEP * DT_MAX_S
     t_first = profile.time_at(first_x)
     if o.runup_steps is not None:
         n_runup = o.runup_steps
