@@ -225,9 +225,15 @@ def policy_controller(
     inverted-pendulum foothold policy with the swing config's feedback gain.
 
     ``step_dt_s``: the sampling time of every step (default: ``options.fixed_dt_s`` throughout);
-    every step has :func:`fixed_step_knots` samples.
+    every step has :func:`fixed_step_knots` samples in the fixed mode, :data:`KNOTS_PER_STEP` in the
+    manual mode, whose run-up keeps them (:class:`ManualPeriods` sets the steps onto stones), as
+    the planner's run-up does: at 0.5 m/s (seeds 6000-6009) the manual mode with 15-sample run-up
+    steps fell on the start platform after 0.3-1.6 m.
     """
-    knots = fixed_step_knots(course, options.speed_mps, options.fixed_dt_s)
+    if options.mode == "fixed":
+        knots = fixed_step_knots(course, options.speed_mps, options.fixed_dt_s)
+    else:
+        knots = KNOTS_PER_STEP
     if step_dt_s is None:
         n_steps = int(options.time_limit_s / (knots * DT_MIN_S)) + 10
         step_dt_s = [options.fixed_dt_s] * n_steps
