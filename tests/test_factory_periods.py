@@ -32,6 +32,5 @@ def test_fixed_mode_takes_more_knots_only_where_five_cannot_cover_the_gaps():
     assert fixed_step_knots(course, 1.5, 0.03) == KNOTS_PER_STEP
     assert fixed_step_knots(flat_terrain(), 0.5, 0.03) == KNOTS_PER_STEP
     slow = fixed_step_knots(course, 0.5, 0.03)
-    nominal = course.nominal()
-    xs = [nominal.start.x_max] + [s.x for s in nominal.stepping_stones] + [nominal.goal.x_min]
+    xs = [s.x for s in course.nominal().stepping_stones]
     assert slow * 0.03 * 0.5 >= np.mean(np.diff(xs)) > (slow - 1) * 0.03 * 0.5

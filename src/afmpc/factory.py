@@ -203,11 +203,12 @@ class ManualPeriods:
 
 def fixed_step_knots(course: Terrain, speed_mps: float, dt_s: float) -> int:
     """Samples per step of the fixed mode: :data:`KNOTS_PER_STEP`, unless the course's mean
-    centre distance between consecutive stones (platform edges included, as the generator draws
-    them) exceeds what five samples of DT_MAX_S cover at the speed; then the fewest samples of
-    ``dt_s`` whose step covers it (the manual mode's and the planner's rule at the fixed dt)."""
-    nominal = course.nominal()
-    xs = [nominal.start.x_max] + [s.x for s in nominal.stepping_stones] + [nominal.goal.x_min]
+    centre distance between consecutive stepping stones exceeds what five samples of DT_MAX_S
+    cover at the speed; then the fewest samples of ``dt_s`` whose step covers it (the manual mode's
+    and the planner's rule at the fixed dt). Fewer than two stepping stones: five."""
+    xs = [s.x for s in course.nominal().stepping_stones]
+    if len(xs) < 2:
+        return KNOTS_PER_STEP
     mean_gap = float(np.mean(np.diff(xs)))
     if mean_gap <= speed_mps * KNOTS_PER_STEP * DT_MAX_S:
         return KNOTS_PER_STEP
