@@ -22,7 +22,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, MAX_STEP_PERIOD_S, knots_for_period
+from afmpc.contact import (
+    DT_MAX_S,
+    DT_MIN_S,
+    KNOTS_PER_STEP,
+    MAX_STEP_LENGTH_M,
+    knots_for_period,
+)
 from afmpc.controller import ControllerConfig, LocomotionController
 from afmpc.dynamics import SrbParams
 from afmpc.errors import ConfigError
@@ -174,10 +180,12 @@ class ManualPeriods:
     """Case 2: at each step's start, the period is the gap to the stone ahead over the speed.
 
     The stone ahead of the stance foot is the first stepping stone (or the goal platform) whose
-    centre lies at least ``min_step_m`` ahead; while it is farther than one longest step (speed x
-    ``MAX_STEP_PERIOD_S``) the run-up keeps the fixed period. A step of period T = gap / speed has
-    K = :func:`afmpc.contact.knots_for_period` (T) samples of dt = T / K, the planner's rule. Future
-    steps get the periods of the following gaps, so the MPC horizon sees them.
+    centre lies at least ``min_step_m`` ahead. From the start platform the run-up keeps the fixed
+    period while the first stone is farther than the paper's longest step (speed x 5 DT_MAX_S);
+    from a stone on, each step goes to the next stone, however slow (at most the leg's
+    ``MAX_STEP_LENGTH_M``). (With speed x ``MAX_STEP_PERIOD_S`` for the run-up too, a stone 1.2 m
+    ahead was taken in one step at 1.5 m/s and the mode crossed 0/50 courses of seeds 1000-1049,
+    7/50 before; capped at the leg's 0.5 m, 2/50.)
     """
 
     def __init__(self, terrain: Terrain, speed_mps: float, run_up_dt_s: float, min_step_m: float = 0.08):
@@ -192,10 +200,12 @@ class ManualPeriods:
         """(dt, knots) of the next ``n`` steps for a stance foot at ``x_stance``; the run-up's steps
         keep ``run_up_knots``."""
         out, x = [], x_stance
-        max_step = self.speed * MAX_STEP_PERIOD_S
+        run_up_reach = min(self.speed * KNOTS_PER_STEP * DT_MAX_S, MAX_STEP_LENGTH_M)
         for _ in range(n):
             ahead = self.targets[self.targets > x + self.min_step]
-            if ahead.size == 0 or ahead[0] - x > max_step:
+            on_course = x >= self.targets[0] - self.min_step
+            reach = MAX_STEP_LENGTH_M if on_course else run_up_reach
+            if ahead.size == 0 or ahead[0] - x > reach:
                 dt, knots = self.run_up_dt, run_up_knots
                 x += self.speed * knots * dt
             else:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from afmpc.contact import MAX_STEP_PERIOD_S, ContactLimits
+from afmpc.contact import MAX_STEP_LENGTH_M, MAX_STEP_PERIOD_S, ContactLimits
 from afmpc.errors import ConfigError
 from afmpc.terrain import NOMINAL_SIZE_X_M
 
@@ -100,7 +100,7 @@ class TrajOptOptions:
     within (1 -+ tol) of [5 DT_MIN_S, max_step_period_s]."""
     max_step_period_s: float = MAX_STEP_PERIOD_S
     """Longest single-support step period [s] (a step of period T has ceil(T / DT_MAX_S) knots)."""
-    max_step_m: float = 0.5
+    max_step_m: float = MAX_STEP_LENGTH_M
     """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
     max_step_height_m: float = 0.10
     """Feasibility check: largest height change between consecutive footholds."""
