@@ -214,3 +214,60 @@ def plot_comparison(records: Sequence[Mapping[str, Any]], path: str | Path) -> P
     ax.grid(True, alpha=0.35)
 
     return save_figure(fig, path)
+
+
+#: Width of the start-platform bins of the robustness figure [m].
+PLATFORM_BIN_M = 0.2
+
+
+def success_by(records: Sequence[Mapping[str, Any]], field: str, bins: np.ndarray | None = None
+               ) -> dict[str, list[tuple[float, int, int]]]:
+    """Per mode, (value, successes, runs) grouped by a record field (``bins``: left edges of equal
+    bins, each labelled by its centre)."""
+    out: dict[str, dict[float, list[int]]] = {}
+    for r in records:
+        value = r.get(field)
+        if value is None:
+            continue
+        if bins is not None:
+            i = int(np.clip(np.searchsorted(bins, value, side="right") - 1, 0, len(bins) - 2))
+            value = 0.5 * (bins[i] + bins[i + 1])
+        cell = out.setdefault(r["mode"], {}).setdefault(round(float(value), 6), [0, 0])
+        cell[0] += bool(r["success"])
+        cell[1] += 1
+    return {m: sorted((v, n_ok, n) for v, (n_ok, n) in cells.items()) for m, cells in out.items()}
+
+
+def plot_robustness(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Success rate against the commanded speed and against the start platform's length (when the
+    records have one), one line per mode; writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from afmpc.viz import STYLE, save_figure
+
+    platforms = [r["platform_m"] for r in records if r.get("platform_m") is not None]
+    panels = [("speed_cmd_mps", None, "commanded speed [m/s]")]
+    if platforms:
+        lo = np.floor(min(platforms) / PLATFORM_BIN_M) * PLATFORM_BIN_M
+        edges = np.arange(lo, max(platforms) + PLATFORM_BIN_M, PLATFORM_BIN_M)
+        panels.append(("platform_m", edges if len(edges) > 1 else None, "start platform length [m]"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6), dpi=STYLE.dpi,
+                             squeeze=False)
+    for ax, (field, bins, label) in zip(axes[0], panels, strict=True):
+        for mode, rows in success_by(records, field, bins).items():
+            xs = [v for v, _, _ in rows]
+            ax.plot(xs, [100.0 * k / n for _, k, n in rows], "o-", label=mode)
+            for x, k, n in rows:
+                ax.annotate(f"{k}/{n}", (x, 100.0 * k / n), textcoords="offset points", xytext=(0, 5),
+                            ha="center", fontsize=7)
+        ax.set_xlabel(label)
+        ax.set_ylabel("success [%]")
+        ax.set_ylim(-5, 110)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Robustness: success rate by speed and by run-up")
+    fig.tight_layout()
+    return save_figure(fig, path)

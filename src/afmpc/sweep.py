@@ -50,7 +50,7 @@ from afmpc.report import (  # noqa: F401  (the sweep's tables and figures, part 
     summarize,
     summarize_mode,
 )
-from afmpc.terrain import Terrain, generate_course
+from afmpc.terrain import MIN_START_LENGTH_M, CourseParams, Terrain, generate_course
 
 #: Summary fields a record copies from :func:`afmpc.episode.summarize_walk`.
 SUMMARY_FIELDS = (
@@ -88,6 +88,8 @@ class CourseTask:
         fixed_dt_s: MPC sampling time of the fixed mode and the manual mode's run-up [s].
         controller: "mpc+wbc" or "mpc".
         mpc_inertia: diagonal body inertia of the MPC's rigid body [kg m^2]; None: the default.
+        platform_m: start platform length of a generated course [m] (the run-up is about
+            platform_m - 0.2); None: the generator's default (``CourseParams.start_length_m``).
     """
 
     mode: str
@@ -100,12 +102,15 @@ class CourseTask:
     fixed_dt_s: float = 0.03
     controller: str = "mpc+wbc"
     mpc_inertia: tuple[float, float, float] | None = None
+    platform_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ConfigError(f"task mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if (self.seed is None) == (self.terrain_file is None):
             raise ConfigError("a task needs exactly one of a seed and a terrain file")
+        if self.platform_m is not None and not self.platform_m >= MIN_START_LENGTH_M:
+            raise ConfigError(f"a task's platform_m must be >= {MIN_START_LENGTH_M} m, got {self.platform_m}")
         if self.seed is not None and self.n_stones < 0:
             raise ConfigError(f"a task needs n_stones >= 0, got {self.n_stones}")
         if self.mpc_inertia is not None:  # a list from JSON must hash and compare like the tuple
@@ -130,19 +135,36 @@ def course_tasks(
     stones_min: int,
     stones_max: int,
     modes: Sequence[str] = MODES,
+    speeds: Sequence[float] | None = None,
+    platform_range_m: tuple[float, float] | None = None,
     **options: Any,
 ) -> list[CourseTask]:
-    """The tasks of a comparison: every mode on the same ``n_courses`` random courses.
+    """The tasks of a comparison: every mode (at every speed) on the same ``n_courses`` courses.
 
     Course i is ``generate_course(seed + i, n_i)``, with the stone counts n_i drawn uniformly from
     [stones_min, stones_max] by ``numpy.random.default_rng(seed)``: the same seed, the same courses.
-    ``options`` are further :class:`CourseTask` fields (speed_mps, duration_s, ...).
+    ``speeds``: run each course at each of these speeds [m/s] (else ``options['speed_mps']``).
+    ``platform_range_m``: each course's start platform length drawn uniformly from this range [m]
+    by ``numpy.random.default_rng([seed, 1])`` (the stone counts stay those of the seed).
+    ``options`` are further :class:`CourseTask` fields (duration_s, ...).
     """
     if not 0 <= stones_min <= stones_max:
         raise ConfigError(f"stone counts need 0 <= min <= max, got min {stones_min}, max {stones_max}")
     counts = np.random.default_rng(seed).integers(stones_min, stones_max + 1, size=n_courses)
+    platforms: list[float | None] = [options.pop("platform_m", None)] * n_courses
+    if platform_range_m is not None:
+        lo, hi = platform_range_m
+        if not 0.0 < lo <= hi:
+            raise ConfigError(f"platform lengths need 0 < min <= max, got {lo}, {hi}")
+        platforms = [float(v) for v in np.random.default_rng([seed, 1]).uniform(lo, hi, size=n_courses)]
+    if speeds is None:
+        speeds = [options.pop("speed_mps", CourseTask.__dataclass_fields__["speed_mps"].default)]
+    else:
+        options.pop("speed_mps", None)
     return [
-        CourseTask(mode=mode, seed=seed + i, n_stones=int(n), course=i, **options)
+        CourseTask(mode=mode, seed=seed + i, n_stones=int(n), course=i, speed_mps=float(v),
+                   platform_m=platforms[i], **options)
+        for v in speeds
         for i, n in enumerate(counts)
         for mode in modes
     ]
@@ -153,6 +175,8 @@ def load_course(task: CourseTask) -> Terrain:
     """The task's course."""
     if task.terrain_file is not None:
         return Terrain.load(task.terrain_file)
+    if task.platform_m is not None:
+        return generate_course(task.seed, task.n_stones, CourseParams(start_length_m=task.platform_m))
     return generate_course(task.seed, task.n_stones)
 
 
@@ -212,6 +236,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "terrain_file": task.terrain_file,
         "mode": task.mode,
         "speed_cmd_mps": task.speed_mps,
+        "platform_m": task.platform_m,
         "controller": task.controller,
         "git_revision": provenance.git_revision(),
     }

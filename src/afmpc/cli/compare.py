@@ -10,6 +10,7 @@ from afmpc.cli._common import bounded_float, bounded_int
 from afmpc.cli._runs import add_controller_options, out_dir, write_json
 from afmpc.engines import ENGINES
 from afmpc.sweep import MODES
+from afmpc.terrain import MIN_START_LENGTH_M
 
 #: Row labels of the snapshot strip: the paper's cases 1-3, short enough for the row height.
 MODE_LABELS = {
@@ -27,6 +28,25 @@ def _modes(text: str) -> tuple[str, ...]:
             f"--modes takes a comma-separated list of {', '.join(MODES)}, got {text!r}"
         )
     return modes
+
+
+def _speeds(text: str) -> tuple[float, ...]:
+    parse = bounded_float(0.1, 2.5, "--speeds")
+    values = tuple(dict.fromkeys(parse(v.strip()) for v in text.split(",") if v.strip()))
+    if not values:
+        raise argparse.ArgumentTypeError(f"--speeds takes comma-separated speeds in m/s, got {text!r}")
+    return values
+
+
+def _platform(text: str) -> tuple[float, float]:
+    parse = bounded_float(MIN_START_LENGTH_M, 10.0, "--platform")
+    parts = [v.strip() for v in text.split(",")]
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"--platform takes MIN,MAX in m, got {text!r}")
+    lo, hi = parse(parts[0]), parse(parts[1])
+    if hi < lo:
+        raise argparse.ArgumentTypeError(f"--platform needs MIN <= MAX, got {text!r}")
+    return lo, hi
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -57,6 +77,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="most stepping stones of a course (default: 10)")
     p.add_argument("--speed", type=bounded_float(0.1, 2.5, "--speed"), default=1.5, metavar="M/S",
                    help="commanded forward speed in m/s (default: 1.5)")
+    p.add_argument("--speeds", type=_speeds, default=None, metavar="LIST",
+                   help="comma-separated speeds in m/s: every course at each (instead of --speed); one "
+                        "table per speed and robustness.png (success rate against speed and start "
+                        "platform length)")
+    p.add_argument("--platform", type=_platform, default=None, metavar="MIN,MAX",
+                   help="start platform length of each course in m, drawn uniformly in [MIN, MAX] per "
+                        f"course (at least {MIN_START_LENGTH_M:g}; default: the generator's 1.6 m)")
     p.add_argument("--modes", type=_modes, default=MODES, metavar="LIST",
                    help="comma-separated modes to run: 'fixed' (the same 0.3 s gait cycle every step), "
                         "'manual' (period = gap / speed, step by step), 'optimized' (trajectory "
@@ -90,6 +117,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from afmpc.engines import make_engine
     from afmpc.errors import ConfigError
+    from afmpc.report import plot_robustness
     from afmpc.sweep import course_tasks, markdown_table, plot_comparison, run_sweep, summarize
 
     if args.stones_min > args.stones_max:
@@ -97,26 +125,41 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers or os.cpu_count() or 1
     engine = make_engine(args.engine, workers, args.address)
     out = out_dir(args.output)
+    speeds = args.speeds or (args.speed,)
     tasks = course_tasks(
         args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
-        speed_mps=args.speed, duration_s=args.duration, fixed_dt_s=args.fixed_dt,
-        controller=args.controller, mpc_inertia=args.mpc_inertia,
+        speeds=speeds, platform_range_m=args.platform, duration_s=args.duration,
+        fixed_dt_s=args.fixed_dt, controller=args.controller, mpc_inertia=args.mpc_inertia,
     )
     records = run_sweep(tasks, workers, out / "results.jsonl", engine=engine)
-    summary = summarize(records)
-    table = markdown_table(summary)
-    header = (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
-              f"{args.stones_min}-{args.stones_max} stones) at {args.speed:g} m/s, {args.controller}\n\n")
-    (out / "comparison.md").write_text(header + table, encoding="utf-8")
-    write_json(out / "comparison.json", {"courses": args.courses, "seed": args.seed,
-                                         "speed_mps": args.speed, "modes": summary})
+    platform = ""
+    if args.platform is not None:
+        platform = f", start platforms {args.platform[0]:g}-{args.platform[1]:g} m"
+    text, by_speed = "", {}
+    for v in speeds:
+        at_v = [r for r in records if r["speed_cmd_mps"] == v]
+        summary = summarize(at_v)
+        by_speed[f"{v:g}"] = summary
+        text += (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
+                 f"{args.stones_min}-{args.stones_max} stones{platform}) at {v:g} m/s, {args.controller}"
+                 f"\n\n{markdown_table(summary)}\n")
+    (out / "comparison.md").write_text(text, encoding="utf-8")
+    report = {"courses": args.courses, "seed": args.seed, "platform_m": args.platform}
+    if args.speeds is None:
+        report.update(speed_mps=args.speed, modes=by_speed[f"{args.speed:g}"])
+    else:
+        report["speeds"] = by_speed
+    write_json(out / "comparison.json", report)
     plot_comparison(records, out / "comparison.png")
     wrote = ["results.jsonl", "comparison.md", "comparison.json", "comparison.png"]
+    if args.speeds is not None or args.platform is not None:
+        plot_robustness(records, out / "robustness.png")
+        wrote.append("robustness.png")
     if args.video:
         _strip(tasks, out / "fig6_strip.png")
         wrote.append("fig6_strip.png")
     _report_failures(records)
-    print(header + table, end="")
+    print(text, end="")
     print(f"wrote {out}/{', '.join(wrote)}")
     return 0
 
