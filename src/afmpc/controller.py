@@ -118,6 +118,8 @@ class ControlInfo:
     mpc_ok: bool
     wbc_ok: bool
     target: BodyTarget
+    p_feet: np.ndarray  # (2, 3) foot positions the tick read [m]
+    foot_rotations: np.ndarray  # (2, 3, 3) foot orientations the tick read
 
 
 class LocomotionController:
@@ -316,6 +318,7 @@ class LocomotionController:
         q, v = state.q_pin, state.v_pin
         robot.update(q, v)  # once per tick: the MPC, WBC and swing legs read this state
         p_feet = robot.foot_positions()
+        foot_rotations = robot.foot_rotations()
         phase = self.schedule.phase_at(state.t)
         solved = False
         mpc_ms = 0.0
@@ -341,6 +344,7 @@ class LocomotionController:
         target = self.reference.body(state.t, state, self.schedule)
 
         tau = np.zeros(10)
+        J = robot.foot_jacobians()
         wbc_ms = 0.0
         wbc_ok = True
         if cfg.controller == "mpc+wbc":
@@ -363,9 +367,7 @@ class LocomotionController:
             if not res.ok:
                 self.wbc_failures += 1
             swing_ff = res.tau
-            J = robot.foot_jacobians()
         else:
-            J = robot.foot_jacobians()
             Jc = robot.contact_jacobians(state.x[2], J)
             for foot in np.flatnonzero(stance):
                 cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
@@ -374,7 +376,6 @@ class LocomotionController:
             swing_ff = robot.nonlinear_effects()[6:]
 
         swing_target = p_feet.copy()
-        foot_rotations = robot.foot_rotations()
         for foot, (p_des, v_des, _) in swing.items():
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
@@ -406,5 +407,7 @@ class LocomotionController:
             mpc_ok=self._solution.ok,
             wbc_ok=wbc_ok,
             target=target,
+            p_feet=p_feet,
+            foot_rotations=foot_rotations,
         )
         return tau, info

@@ -89,7 +89,6 @@ def _simulate(
     on_step: Callable[[Simulator], None] | None,
 ) -> Episode:
     log = Logger()
-    robot = controller.robot
     n_ticks = round(duration_s / sim.config.control_dt_s)
     bar = None
     if progress:
@@ -114,8 +113,8 @@ def _simulate(
             u_mpc=info.u_mpc,
             contact=st.contact,
             stance=info.stance,
-            foot=robot.foot_positions(),  # the controller updated the model for st
-            foot_pitch=foot_pitch(robot.foot_rotations()),
+            foot=info.p_feet,
+            foot_pitch=foot_pitch(info.foot_rotations),
             foot_target=info.swing_target,
             p_ref=info.target.p,
             v_ref=info.target.v,
