@@ -36,10 +36,10 @@ MAX_STEP_PERIOD_S = 0.8
 MAX_STEP_LENGTH_M = 0.5
 
 
-def knots_for_period(period_s: float) -> int:
+def knots_for_period(period_s: float, dt_max_s: float = DT_MAX_S) -> int:
     """Knots of a step of ``period_s``: the fewest, at least :data:`KNOTS_PER_STEP`, that keep its
-    sampling time period / K <= :data:`DT_MAX_S` (so K = 5 for every step the paper's gait allows)."""
-    return max(KNOTS_PER_STEP, math.ceil(period_s / DT_MAX_S - 1e-9))
+    sampling time period / K <= ``dt_max_s`` (so K = 5 for every step the paper's gait allows)."""
+    return max(KNOTS_PER_STEP, math.ceil(period_s / dt_max_s - 1e-9))
 
 #: Bound used for "no bound" in QP rows (solvers treat it as infinite).
 INF = 1e20
@@ -198,11 +198,6 @@ class ContactLimits:
         lo[4], hi[4] = self.f_min_n, self.f_max_n
         return lo, hi
 
-    def violation(self, u_n: np.ndarray, cop: tuple[float, float] | None = None) -> float:
-        """Largest violation of the limits by one foot's input (0 when it satisfies them)."""
-        r = self.rows(cop) @ np.asarray(u_n, float)
-        lo, hi = self.bounds()
-        return float(max(0.0, np.max(lo - r), np.max(r - hi)))
 
 
 def patch_cop_rows(C: np.ndarray, feet_cop: list[tuple[int, tuple[float, float]]]) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from afmpc.dynamics import GRAVITY, foot_input_index
+from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
@@ -24,7 +24,6 @@ from afmpc.wbc import Wbc, WbcConfig
 
 CONTROLLERS = ("mpc", "mpc+wbc")
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-GRAVITY_MPS2 = float(-GRAVITY[2])
 
 
 @dataclass(frozen=True)
@@ -303,10 +302,12 @@ class LocomotionController:
                 sw = cfg.swing
                 vf = sw.vertical_fraction
                 if sw.accel_max_mps2 is not None:
-                    dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                    vf = self._swing_vf.setdefault(
-                        key, vertical_fraction_for(dist, T, vf, sw.accel_max_mps2, sw.quintic)
-                    )
+                    if key not in self._swing_vf:  # once per swing: from its first tick's target
+                        dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
+                        self._swing_vf[key] = vertical_fraction_for(
+                            dist, T, vf, sw.accel_max_mps2, sw.quintic
+                        )
+                    vf = self._swing_vf[key]
                 out[foot] = swing_trajectory(
                     p0, p1, T, phase.phase, sw.apex_m, vf,
                     sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,

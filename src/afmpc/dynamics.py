@@ -30,6 +30,8 @@ NX = 12
 NX_AUG = 15
 NU = 10
 GRAVITY = np.array([0.0, 0.0, -9.81])
+#: |g| [m/s^2], for the pendulum formulas (omega^2 = g / h).
+GRAVITY_MPS2 = float(-GRAVITY[2])
 
 # Slices of the state and input vectors, named after the paper's symbols.
 THETA = slice(0, 3)

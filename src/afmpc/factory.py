@@ -44,7 +44,7 @@ from afmpc.reference import (
     step_dt_for_speed,
 )
 from afmpc.terrain import Stone, Terrain
-from afmpc.tracking import PlanReference, plan_schedule
+from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
 from afmpc.types import RobotState
 
 MODES = ("fixed", "manual", "optimized")
@@ -246,7 +246,7 @@ def fixed_step_knots(course: Terrain, speed_mps: float, dt_s: float) -> int:
     mean_gap = float(np.mean(np.diff(xs)))
     if mean_gap <= speed_mps * KNOTS_PER_STEP * DT_MAX_S:
         return KNOTS_PER_STEP
-    return max(KNOTS_PER_STEP, int(np.ceil(mean_gap / speed_mps / dt_s - 1e-9)))
+    return knots_for_period(mean_gap / speed_mps, dt_s)
 
 
 def policy_controller(
@@ -298,7 +298,8 @@ def plan_controller(robot: RobotModel, plan: Plan, options: WalkOptions) -> Loco
     settle = options.plan_settle_s
     schedule = plan_schedule(plan, settle, options.fixed_dt_s)
     settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
-    reference = PlanReference(plan, settle_s=settle)
+    # the stone CoP ranges the tracker hands the MPC and WBC come from their own limits
+    reference = PlanReference(plan, TrackingConfig(limits=options.controller.mpc.limits), settle_s=settle)
     return LocomotionController(robot, schedule, reference, options.controller)
 
 

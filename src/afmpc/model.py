@@ -41,8 +41,7 @@ N_JOINTS = 10
 N_LEG = 5
 _IK_YAW_BRACKET_RAD = 1.0
 _IK_YAW_SAMPLES = 41
-_NV = 16
-_LOWER = np.tril_indices(_NV, -1)
+_LOWER = np.tril_indices(16, -1)  # below the diagonal of a (nv, nv) matrix
 
 #: Nominal standing joint angles of one leg [rad] (robot.md: thigh 45 deg, knee -90 deg, ankle 45 deg).
 NOMINAL_LEG_Q = np.array([0.0, 0.0, np.pi / 4, -np.pi / 2, np.pi / 4])
@@ -163,8 +162,8 @@ class RobotModel:
             raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {act_joint}")
         self.tau_max = np.array(mj.actuator_forcerange[:, 1])
         self.gravity = np.array(pm.gravity.linear)
-        self._updated = False
-        self._M_inv = np.zeros((pm.nv, pm.nv))
+        self._q: np.ndarray | None = None  # the configuration of the last update
+        self._M_inv: np.ndarray | None = None  # M^-1 of it, computed when first asked for
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
@@ -190,22 +189,21 @@ class RobotModel:
         one pass; every query below reads them, so a control tick updates the model once and the
         MPC, WBC and swing legs all see the same state.
 
-        One pass costs about 20 us (computeAllTerms, frame placements and M^-1 on this robot), so a
-        caller that needs only one frame of a configuration calls it too.
+        One pass costs about 11 us (computeAllTerms and frame placements on this robot), so a caller
+        that needs only one frame of a configuration calls it too; M^-1 (6 us more) is computed
+        only when :meth:`mass_matrix_inverse` is first asked for it (the WBC).
         """
         pm, pd = self.pin_model, self.pin_data
         v = np.zeros(pm.nv) if v is None else np.asarray(v, float)
         pin.computeAllTerms(pm, pd, q, v)  # M, nle, joint Jacobians, CoM and its velocity
         pin.updateFramePlacements(pm, pd)
-        M_inv = pin.computeMinverse(pm, pd, q)
         M = pd.M
-        M[_LOWER] = M.T[_LOWER]  # both fill the upper triangle only
-        M_inv[_LOWER] = M_inv.T[_LOWER]
-        self._M_inv = M_inv
-        self._updated = True
+        M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle only
+        self._q = np.array(q, float)
+        self._M_inv = None
 
     def _data(self) -> pin.Data:
-        if not self._updated:
+        if self._q is None:
             raise RuntimeError("RobotModel.update(q, v) must be called before its queries")
         return self.pin_data
 
@@ -268,8 +266,11 @@ class RobotModel:
         return self._data().M
 
     def mass_matrix_inverse(self) -> np.ndarray:
-        """M(q)^-1 (16, 16) (a view, as :meth:`mass_matrix`)."""
-        self._data()
+        """M(q)^-1 (16, 16) (a view, as :meth:`mass_matrix`), computed once per update."""
+        if self._M_inv is None:
+            M_inv = pin.computeMinverse(self.pin_model, self._data(), self._q)
+            M_inv[_LOWER] = M_inv.T[_LOWER]  # Pinocchio fills the upper triangle only
+            self._M_inv = M_inv
         return self._M_inv
 
     def nonlinear_effects(self) -> np.ndarray:

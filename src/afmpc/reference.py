@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, ContactLimits
-from afmpc.dynamics import GRAVITY
+from afmpc.dynamics import GRAVITY_MPS2
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel, rot_z
 from afmpc.swing import foothold
@@ -106,7 +106,6 @@ class HeightReference(Reference):
         return self.feet[foot]
 
 
-GRAVITY_MPS2 = float(-GRAVITY[2])
 #: Standing CoM height of the robot (robot.md) [m]: the pendulum length of the speed-up ramp.
 NOMINAL_COM_HEIGHT_M = 0.55
 #: Step length of the policy modes' gait [m]: 1.5 m/s with dt = 0.03 s, the operating point the
@@ -193,6 +192,8 @@ class VelocityReference(Reference):
         self.feedback_gain_s = feedback_gain_s
         self.max_lead_m = max_lead_m
         self.accel_feedforward = accel_feedforward
+        # the pendulum of the feedforward: the start height above the ground under it
+        self._omega2 = GRAVITY_MPS2 / max(self.p0[2] - ground_height(float(self.p0[0])), 0.2)
         q = robot.standing_configuration()
         robot.update(q)
         hips = robot.hip_positions()
@@ -232,21 +233,19 @@ class VelocityReference(Reference):
         yaw = state.x[2]
         offset = rot_z(yaw) @ self._hip_offset[foot]
         v_des = np.array([float(self.profile.speed(t_td)), 0.0])
-        ff = np.zeros(2)
-        if self.accel_feedforward:
-            # LIP: xdd = omega^2 (x - p): to follow the command's mean acceleration over the next
-            # stance the foot lands a_des / omega^2 behind the neutral point.
-            a_des = float(self.profile.speed(t_td + t_stance) - self.profile.speed(t_td)) / t_stance
-            omega2 = GRAVITY_MPS2 / max(self.p0[2] - self.ground_height(float(self.p0[0])), 0.2)
-            ff[0] = -a_des / omega2
         if step_index <= phase.step_index:
             # The current swing: hip where it will be at touchdown, at the measured speed.
             remaining = max(t_td - state.t, 0.0)
             v = state.x[9:11]
             p_hip = state.x[3:5] + offset[:2] + v * remaining
-            xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s) + ff
+            xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s)
         else:
             # Later steps (MPC prediction): the reference body at that touchdown.
             p = self._p_ref(np.array([t_td]), state)[0]
-            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s) + ff
+            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s)
+        if self.accel_feedforward:
+            # LIP: xdd = omega^2 (x - p): to follow the command's mean acceleration over the next
+            # stance the foot lands a_des / omega^2 behind the neutral point.
+            a_des = float(self.profile.speed(t_td + t_stance) - self.profile.speed(t_td)) / t_stance
+            xy[0] += -a_des / self._omega2
         return np.array([xy[0], xy[1], self.ground_height(xy[0])])

@@ -44,7 +44,7 @@ def check_watch_options(args: argparse.Namespace) -> None:
 
 def write_rerun(log, terrain, plan, path: Path) -> str:
     """Write the Rerun recording; returns a one-line report of what it holds."""
-    from afmpc.episode import flat_terrain
+    from afmpc.factory import flat_terrain
     from afmpc.recording import recording_contents, write_recording
 
     write_recording(log, terrain if terrain is not None else flat_terrain(), path, plan=plan)

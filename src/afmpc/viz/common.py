@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-
-# MUJOCO_GL is read once, by the first `import mujoco` of the process: set it before any import.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
+# MUJOCO_GL is set by afmpc.viz (this package's __init__, always imported first).
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
+# MUJOCO_GL is set by afmpc.viz (this package's __init__, always imported first).
 import os
-
-# MUJOCO_GL is read once, by the first `import mujoco` of the process: set it before any import.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
