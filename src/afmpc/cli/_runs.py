@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
+from afmpc.cli._common import bounded_float, comma_list
 from afmpc.controller import CONTROLLERS, ControllerConfig
 from afmpc.errors import AfmpcError
 from afmpc.factory import controller_config as make_controller_config
@@ -22,16 +22,10 @@ def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc")
                         "(default: the authors' 0.5413,0.52,0.0691, which lumps in the legs)")
 
 
-def _inertia(text: str) -> tuple[float, float, float]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--mpc-inertia needs three numbers, got {text!r}") from None
-    if len(values) != 3 or not all(math.isfinite(v) and 0.001 <= v <= 10.0 for v in values):
-        raise argparse.ArgumentTypeError(
-            f"--mpc-inertia needs three values in [0.001, 10] kg m^2, got {text}"
-        )
-    return values  # type: ignore[return-value]
+_inertia = comma_list(
+    bounded_float(0.001, 10.0, "--mpc-inertia"), "--mpc-inertia", "three values in kg m^2",
+    count=3, unique=False,
+)
 
 
 def controller_config(args: argparse.Namespace, controller: str | None = None) -> ControllerConfig:

@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from afmpc.cli._common import bounded_float, bounded_int
+from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
 from afmpc.cli._runs import add_controller_options, out_dir, write_json
 from afmpc.engines import ENGINES
 from afmpc.sweep import MODES
@@ -20,30 +20,15 @@ MODE_LABELS = {
 }
 
 
-def _modes(text: str) -> tuple[str, ...]:
-    modes = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
-    bad = [m for m in modes if m not in MODES]
-    if not modes or bad:
-        raise argparse.ArgumentTypeError(
-            f"--modes takes a comma-separated list of {', '.join(MODES)}, got {text!r}"
-        )
-    return modes
-
-
-def _speeds(text: str) -> tuple[float, ...]:
-    parse = bounded_float(0.1, 2.5, "--speeds")
-    values = tuple(dict.fromkeys(parse(v.strip()) for v in text.split(",") if v.strip()))
-    if not values:
-        raise argparse.ArgumentTypeError(f"--speeds takes comma-separated speeds in m/s, got {text!r}")
-    return values
+_modes = comma_list(choice(MODES, "--modes"), "--modes", f"a comma-separated list of {', '.join(MODES)}")
+_speeds = comma_list(bounded_float(0.1, 2.5, "--speeds"), "--speeds", "comma-separated speeds in m/s")
+_platform_range = comma_list(
+    bounded_float(MIN_START_LENGTH_M, 10.0, "--platform"), "--platform", "MIN,MAX in m", count=2, unique=False
+)
 
 
 def _platform(text: str) -> tuple[float, float]:
-    parse = bounded_float(MIN_START_LENGTH_M, 10.0, "--platform")
-    parts = [v.strip() for v in text.split(",")]
-    if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"--platform takes MIN,MAX in m, got {text!r}")
-    lo, hi = parse(parts[0]), parse(parts[1])
+    lo, hi = _platform_range(text)
     if hi < lo:
         raise argparse.ArgumentTypeError(f"--platform needs MIN <= MAX, got {text!r}")
     return lo, hi

@@ -11,7 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import argparse
 from pathlib import Path
 
-from afmpc.cli._common import bounded_float, bounded_int
+from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
 from afmpc.errors import ConfigError, TerrainError
 from afmpc.terrain import (
     MAX_TILT_RAD,
@@ -44,15 +44,7 @@ _OPTION_OF_FIELD = {
 }
 
 
-def _shapes(text: str) -> tuple[str, ...]:
-    """argparse type: comma-separated stone shapes."""
-    shapes = tuple(s.strip() for s in text.split(",") if s.strip())
-    bad = [s for s in shapes if s not in SHAPES]
-    if not shapes or bad:
-        raise argparse.ArgumentTypeError(
-            f"--shapes must be a comma-separated list of {', '.join(SHAPES)} (got {text!r})"
-        )
-    return tuple(dict.fromkeys(shapes))  # drop repeats, keep order
+_shapes = comma_list(choice(SHAPES, "--shapes"), "--shapes", f"a comma-separated list of {', '.join(SHAPES)}")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
