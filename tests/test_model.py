@@ -487,3 +487,19 @@ def test_contact_jacobian_rows(robot, states):
             # Moments about the yaw frame's y and z axes: rows are those axes dotted with omega.
             axes = np.array([[-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
             assert np.abs(Jc[leg, 3:] - axes @ J_mj[3:]).max() < 1e-12
+
+
+def test_foot_drift_is_the_derivative_of_the_foot_velocity(robot, states):
+    """Jdot v against central differences of J(q) v along q(t) = q (+) v t at constant v."""
+    h = 1e-6
+    for qpos, qvel in states[:8]:
+        q, v = mj_to_pin(qpos, qvel)
+        robot.update(q, v)
+        drift = robot.foot_drift_accelerations().copy()
+
+        velocities = []
+        for step in (h, -h):
+            robot.update(pin.integrate(robot.pin_model, q, v * step), v)
+            velocities.append(np.einsum("fij,j->fi", robot.foot_jacobians(), v))
+        fd = (velocities[0] - velocities[1]) / (2 * h)
+        np.testing.assert_allclose(drift, fd, atol=1e-5 * (1.0 + np.abs(fd).max()))

@@ -69,10 +69,12 @@ def test_run_course_records_errors_instead_of_raising(monkeypatch) -> None:
     monkeypatch.setattr(sweep, "run_walk", config_error)
     record = sweep.run_course(task)
     assert record["success"] is False and record["reason"] == "error: the controller refused"
+    assert record["outcome"] == sweep.ERROR
     assert record["stepping_stones"] == 3 and record["stones_reached"] == 0
     monkeypatch.setattr(sweep, "run_walk", bug)
     record = sweep.run_course(task)
     assert record["reason"].startswith("crashed: ZeroDivisionError: oops")
+    assert record["outcome"] == sweep.CRASHED
     json.dumps(record, allow_nan=False)  # a failed record is still valid JSON
 
 
@@ -143,7 +145,8 @@ def test_summarize_and_markdown_on_hand_made_records() -> None:
                 footholds=[_foot(0, 0.30), _foot(1, 0.01), _foot(2, -0.03), _foot(5, 0.5)]),
         _record("optimized", True, 6, 6, speed=1.6, rate=(25.0, 45.0), footholds=[_foot(3, 0.02)]),
         {**_record("optimized", False, 0, 5), "mpc_rate_hz": None, "mpc_solve_ms": None,
-         "wbc_solve_ms": None, "real_time_factor": None, "reason": "plan failed: stone 2: too far"},
+         "wbc_solve_ms": None, "real_time_factor": None, "reason": "plan failed: stone 2: too far",
+         "outcome": sweep.PLAN_FAILED},
     ]
     s = sweep.summarize(records)
     assert list(s) == ["fixed", "optimized"]  # MODES order, only the modes present
@@ -180,6 +183,7 @@ def test_sweep_keeps_each_course_and_resumes(tmp_path, monkeypatch) -> None:
     assert [r["key"] for r in records] == [good.key, bad.key]
     walked, failed = records
     assert walked["reason"] == "duration reached" and walked["steps"] > 0
+    assert walked["outcome"] == sweep.WALKED and failed["outcome"] == sweep.PLAN_FAILED
     assert walked["duration_s"] == pytest.approx(SHORT_S, abs=0.01)
     assert failed["success"] is False and failed["reason"].startswith("plan failed: stone 2")
     assert failed["stepping_stones"] == 2

@@ -164,6 +164,8 @@ class RobotModel:
         self.gravity = np.array(pm.gravity.linear)
         self._q: np.ndarray | None = None  # the configuration of the last update
         self._M_inv: np.ndarray | None = None  # M^-1 of it, computed when first asked for
+        self._v: np.ndarray | None = None
+        self._drift: np.ndarray | None = None  # the feet's Jdot v, computed when first asked for
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
@@ -200,7 +202,9 @@ class RobotModel:
         M = pd.M
         M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle only
         self._q = np.array(q, float)
+        self._v = v
         self._M_inv = None
+        self._drift = None
 
     def _data(self) -> pin.Data:
         if self._q is None:
@@ -259,6 +263,20 @@ class RobotModel:
     def com_velocity(self) -> np.ndarray:
         """Whole-body centre-of-mass velocity [m/s] (world)."""
         return np.array(self._data().vcom[0])
+
+    def foot_drift_accelerations(self) -> np.ndarray:
+        """The feet's accelerations at zero generalized acceleration, Jdot v (2, 6) [linear; angular]
+        in the world-aligned frame (as :meth:`foot_jacobians`): a foot's acceleration is
+        J qdd + Jdot v. For a swing leg whose thigh turns at 40 rad/s the drift is of the order of
+        the planned acceleration itself (omega^2 r ~ 300 m/s^2)."""
+        if self._drift is None:
+            pm, pd = self.pin_model, self._data()
+            pin.forwardKinematics(pm, pd, self._q, self._v, np.zeros(pm.nv))
+            frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            self._drift = np.array(
+                [pin.getFrameClassicalAcceleration(pm, pd, f, frame).vector for f in self.foot_frame_ids]
+            )
+        return self._drift
 
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix M(q) (16, 16) in Pinocchio's velocity convention (a view of the

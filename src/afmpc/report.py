@@ -12,6 +12,10 @@ import numpy as np
 
 from afmpc.factory import MODES
 
+#: A record's ``outcome``: the run walked (and succeeded or not), or never did and why.
+WALKED, PLAN_FAILED, ERROR, CRASHED = "walked", "plan_failed", "error", "crashed"
+NOT_WALKED = (PLAN_FAILED, ERROR, CRASHED)
+
 
 def stepping_errors(record: Mapping[str, Any]) -> list[float]:
     """A record's foothold errors [m] on stepping stones (platform footholds are free to slide)."""
@@ -57,8 +61,8 @@ def summarize_mode(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "courses": len(records),
         "successes": len(ok),
         "success_rate": len(ok) / len(records) if records else None,
-        "plan_failures": sum(str(r["reason"]).startswith("plan failed") for r in records),
-        "errors": sum(str(r["reason"]).startswith(("error", "crashed")) for r in records),
+        "plan_failures": sum(r.get("outcome") == PLAN_FAILED for r in records),
+        "errors": sum(r.get("outcome") in (ERROR, CRASHED) for r in records),
         "stones_reached_fraction_mean": _mean(_fraction(r) for r in with_stones),
         "stones_reached_total": sum(r["stones_reached"] or 0 for r in records),
         "stepping_stones_total": sum(r.get("stepping_stones") or 0 for r in records),

@@ -44,6 +44,10 @@ from afmpc.metrics import (  # noqa: F401  (Landing and the foothold helpers are
     planned_landings,
 )
 from afmpc.report import (  # noqa: F401  (the sweep's tables and figures, part of this API)
+    CRASHED,
+    ERROR,
+    PLAN_FAILED,
+    WALKED,
     markdown_table,
     plot_comparison,
     stepping_errors,
@@ -242,10 +246,13 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
     }
 
 
-def _failed(record: dict[str, Any], reason: str, stepping_stones: int | None) -> dict[str, Any]:
-    """A run that never walked: the summary fields it cannot have are None."""
+def _failed(
+    record: dict[str, Any], outcome: str, reason: str, stepping_stones: int | None
+) -> dict[str, Any]:
+    """A run that never walked (``outcome`` says why): the summary fields it cannot have are None."""
     record.update({name: None for name in SUMMARY_FIELDS})
     record.update(
+        outcome=outcome,
         success=False,
         reason=reason,
         steps=0,
@@ -275,8 +282,9 @@ def _plan_report(plan) -> dict[str, Any]:
 def walk_course(task: CourseTask, progress: bool = False):
     """Run one task in this process: (record, :class:`afmpc.episode.Episode` or None if it never ran).
 
-    Every error is caught and becomes the record's reason: "plan failed: ..." when the optimized
-    mode cannot plan the course, "error: ..." for any other afmpc error, "crashed: ..." for a bug.
+    Every error is caught and becomes the record's reason and ``outcome``: PLAN_FAILED ("plan
+    failed: ...") when the optimized mode cannot plan the course, ERROR ("error: ...") for any other
+    afmpc error, CRASHED ("crashed: ...") for a bug; a run that walked has the outcome WALKED.
     """
     t0 = time.perf_counter()
     record, episode = _walk(task, _base_record(task), progress)
@@ -299,16 +307,17 @@ def _walk(task: CourseTask, record: dict[str, Any], progress: bool):
             try:
                 plan = plan_trajectory(terrain, plan_options(task))
             except (InfeasiblePlanError, SolverError) as exc:
-                return _failed(record, f"plan failed: {exc}", stepping), None
+                return _failed(record, PLAN_FAILED, f"plan failed: {exc}", stepping), None
             record["plan"] = _plan_report(plan)
         result, episode = run_walk(terrain, options, progress=progress, plan=plan)
         summary = result.to_dict()
     except AfmpcError as exc:
-        return _failed(record, f"error: {exc}", stepping), None
+        return _failed(record, ERROR, f"error: {exc}", stepping), None
     except Exception as exc:  # a bug on one course must not end a long sweep; the record keeps it
         where = traceback.extract_tb(exc.__traceback__)[-1]
         reason = f"crashed: {type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"
-        return _failed(record, reason, stepping), None
+        return _failed(record, CRASHED, reason, stepping), None
+    record["outcome"] = WALKED
     record.update({name: summary[name] for name in SUMMARY_FIELDS})
     record["footholds"] = summary.get("footholds")  # the optimized mode's planned vs actual footholds
     return record, episode

@@ -9,6 +9,7 @@ from pathlib import Path
 from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
 from afmpc.cli._runs import add_controller_options, out_dir, write_json
 from afmpc.engines import ENGINES
+from afmpc.report import NOT_WALKED
 from afmpc.sweep import MODES
 from afmpc.terrain import MIN_START_LENGTH_M
 
@@ -152,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
 def _report_failures(records: list[dict]) -> None:
     """Runs that never walked, so a sweep whose numbers are all '–' says why."""
     for r in records:
-        if str(r["reason"]).startswith(("plan failed", "error", "crashed")):
+        if r.get("outcome") in NOT_WALKED:
             print(f"course {r['course']} (seed {r['seed']}) {r['mode']}: {r['reason']}")
 
 

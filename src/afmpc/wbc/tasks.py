@@ -65,6 +65,15 @@ class TickState:
             J = self._feet_jacobians[feet] = self.Jc[list(feet)].reshape(-1, NV)
         return J
 
+    def feet_drift(self, feet: tuple[int, ...]) -> np.ndarray:
+        """Jdot v of the contact rows of ``feet`` (5 per foot): the linear drift and the angular
+        drift about the yaw frame's y and z axes (:meth:`RobotModel.foot_drift_accelerations`)."""
+        drift = self.robot.foot_drift_accelerations()
+        c, sn = np.cos(self.yaw), np.sin(self.yaw)
+        return np.concatenate(
+            [np.r_[drift[f, :3], -sn * drift[f, 3] + c * drift[f, 4], drift[f, 5]] for f in feet]
+        )
+
     @classmethod
     def of(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> TickState:
         """The state of a model already updated for (q, v) (:meth:`RobotModel.update`)."""
@@ -169,16 +178,17 @@ class ContactTask(FootTask):
 
 @dataclass(slots=True)
 class SwingFootTask(FootTask):
-    """The swing feet follow their planned 5-D accelerations ``acc`` (5 per foot, in ``feet``'s order;
-    Jdot neglected as for the contact task), so that eq. 14 anticipates the swinging legs' reaction
-    on the trunk."""
+    """The swing feet follow their planned 5-D accelerations ``acc`` (5 per foot, in ``feet``'s order),
+    so that eq. 14 anticipates the swinging legs' reaction on the trunk. Unlike a stance foot's, a
+    swinging foot's drift Jdot v is not small (a thigh turning at 40 rad/s gives the foot ~300
+    m/s^2), so it is subtracted."""
 
     acc: np.ndarray | None = None
 
     def acceleration(self, s: TickState) -> np.ndarray:
         if self.acc is None:
             raise ValueError("SwingFootTask needs its feet's accelerations")
-        return np.asarray(self.acc, float)
+        return np.asarray(self.acc, float) - s.feet_drift(self.feet)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
