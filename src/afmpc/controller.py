@@ -70,7 +70,13 @@ class ControllerConfig:
         swing_feedforward: give the WBC the swing feet's planned accelerations as a task between
             the contacts and the body, so that the stance leg's torques anticipate the swinging
             leg's reaction on the trunk. Off by default: on flat ground at 1.5 m/s it made the
-            trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell.
+            trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell; on the courses
+            of seeds 5010-5019 (optimized, 1.0/1.5/2.0 m/s) off: 5, 10, 7 of 10; on: 2, 0, 0, and
+            with the swing foot's drift Jdot v in the task (the foot then follows its path: rms
+            lag at 2.0 m/s 5.5 -> 2.6 cm along x) 0, 0, 0, mostly by trunk pitch. A line foot on a
+            stone cannot react the moment of a leg accelerated at a few hundred m/s^2; the legs
+            (47 % of the mass) swinging late and low under the PD alone is what today's gait and
+            gains rely on.
         mpc_com_offset: tell the MPC where the whole robot's CoM is relative to the trunk's, so its
             rigid body feels the moment of the legs' weight (with a leg lifted, 2.6 kg hang 8 cm
             to the side); the paper's model has massless legs.
