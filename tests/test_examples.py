@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -66,3 +67,25 @@ def test_sweep_example_resumes(tmp_path) -> None:
     assert len(lines) == 2
     assert run_example("sweep_from_python.py", *args) == first  # the same records, read back
     assert (tmp_path / "results.jsonl").read_text().splitlines() == lines  # nothing ran again
+
+
+def test_public_api_lists_agree() -> None:
+    """__all__, the lazy table and the TYPE_CHECKING imports name the same API (static tools need
+    the literal lists; this keeps them in step)."""
+    import ast
+
+    tree = ast.parse(Path(afmpc.__file__).read_text())
+    typed = {
+        alias.asname or alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+        for sub in node.body
+        if isinstance(sub, ast.ImportFrom)
+        for alias in sub.names
+    }
+    lazy = set(afmpc._LAZY)
+    errors = {name for name in afmpc.__all__ if name.endswith("Error")} - lazy
+    assert typed == lazy
+    assert set(afmpc.__all__) == lazy | errors | {"__version__"}
+    for name in lazy:  # each lazy name lives where the table says
+        assert getattr(importlib.import_module(afmpc._LAZY[name]), name) is getattr(afmpc, name)

@@ -33,7 +33,7 @@ import os
 # MUJOCO_GL is read once, by the first `import mujoco` of the process: set it before any import.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from afmpc.viz.common import (  # noqa: F401
+from afmpc.viz.common import (
     COM_X,
     COM_Z,
     FOOT_COLORS,
@@ -56,34 +56,14 @@ from afmpc.viz.common import (  # noqa: F401
     Log,
     OverlayStyle,
     VizFileError,
-    _save,
     log_time,
     save_figure,
     step_starts,
     stone_profile,
     touchdown_ticks,
 )
-from afmpc.viz.plots import (  # noqa: F401
-    _finish,
-    _footholds_panel,
-    _gait_panel,
-    _height_pitch_panel,
-    _legend,
-    _no_data,
-    _timing_summary,
-    _velocity_panel,
-    draw_terrain,
-    height_command,
-    plot_height,
-    plot_velocity,
-    plot_walk,
-)
-from afmpc.viz.render import (  # noqa: F401
-    _renderer,
-    _scene_option,
-    _TextOverlay,
-    _use_egl_if_headless,
-    _write_image,
+from afmpc.viz.plots import draw_terrain, height_command, plot_height, plot_velocity, plot_walk
+from afmpc.viz.render import (
     frame_ticks,
     render_frames,
     render_png,
@@ -91,3 +71,12 @@ from afmpc.viz.render import (  # noqa: F401
     standing_qpos,
     write_video,
 )
+
+__all__ = [
+    "COM_X", "COM_Z", "FOOT_COLORS", "FOOT_MARKERS", "FOOT_NAMES", "FRAME_TIME_TOL_S", "LEG_GEOM_GROUP",
+    "LOG_DT_S", "OVERLAY", "OVERLAY_CANVAS_IN", "OVERLAY_DPI", "PITCH", "ROBOT_NQ", "STYLE", "VEL_X",
+    "VIDEO_CODEC", "VIDEO_MACRO_BLOCK_PX", "VIDEO_QUALITY", "FigureStyle", "Log", "OverlayStyle",
+    "VizFileError", "draw_terrain", "frame_ticks", "height_command", "log_time", "plot_height",
+    "plot_velocity", "plot_walk", "render_frames", "render_png", "save_figure", "snapshot_strip",
+    "standing_qpos", "step_starts", "stone_profile", "touchdown_ticks", "write_video",
+]
