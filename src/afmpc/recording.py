@@ -36,7 +36,7 @@ import numpy as np
 from afmpc.errors import AfmpcError, ConfigError
 from afmpc.scene import FLOOR_GEOM, TRUNK_BODY, build_scene
 from afmpc.terrain import Terrain
-from afmpc.viz import ROBOT_NQ, frame_ticks
+from afmpc.viz import frame_ticks, pose_robot
 
 #: The recording's timeline: simulated time.
 TIMELINE = "sim_time"
@@ -194,8 +194,7 @@ def _log_robot(rec, model, data, qpos: np.ndarray, t: np.ndarray, ticks: np.ndar
     pos = np.zeros((len(ticks), len(bodies), 3))
     quat = np.zeros((len(ticks), len(bodies), 4))
     for k, i in enumerate(ticks):
-        data.qpos[:ROBOT_NQ] = qpos[i, :ROBOT_NQ]
-        mujoco.mj_kinematics(model, data)
+        pose_robot(model, data, qpos[i], full=False)
         pos[k] = data.xpos[bodies]
         quat[k] = data.xquat[bodies][:, [1, 2, 3, 0]]  # wxyz -> xyzw
     for j, b in enumerate(bodies):

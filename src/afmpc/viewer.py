@@ -23,7 +23,7 @@ import numpy as np
 from afmpc.errors import AfmpcError, ConfigError
 from afmpc.scene import TRUNK_BODY
 from afmpc.sim import Simulator
-from afmpc.viz import LEG_GEOM_GROUP, ROBOT_NQ, frame_ticks
+from afmpc.viz import LEG_GEOM_GROUP, frame_ticks, pose_robot
 
 #: Frames per second the viewer is updated at [1/s] (the simulation runs at 1 kHz).
 VIEWER_FPS = 60.0
@@ -125,9 +125,8 @@ def replay(model: mujoco.MjModel, qpos: np.ndarray, times: np.ndarray, slowmo: f
                 break
             pacer.wait(float(times[i]))
             with handle.lock():
-                handle.d.qpos[:ROBOT_NQ] = qpos[i, :ROBOT_NQ]
                 handle.d.time = times[i]
-                mujoco.mj_forward(handle.m, handle.d)
+                pose_robot(handle.m, handle.d, qpos[i])
             handle.sync()
         while hold and complete and handle.is_running():
             time.sleep(1.0 / VIEWER_FPS)

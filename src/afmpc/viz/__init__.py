@@ -57,6 +57,7 @@ from afmpc.viz.common import (
     OverlayStyle,
     VizFileError,
     log_time,
+    pose_robot,
     save_figure,
     step_starts,
     stone_profile,
@@ -77,6 +78,6 @@ __all__ = [
     "LOG_DT_S", "OVERLAY", "OVERLAY_CANVAS_IN", "OVERLAY_DPI", "PITCH", "ROBOT_NQ", "STYLE", "VEL_X",
     "VIDEO_CODEC", "VIDEO_MACRO_BLOCK_PX", "VIDEO_QUALITY", "FigureStyle", "Log", "OverlayStyle",
     "VizFileError", "draw_terrain", "frame_ticks", "height_command", "log_time", "plot_height",
-    "plot_velocity", "plot_walk", "render_frames", "render_png", "save_figure", "snapshot_strip",
-    "standing_qpos", "step_starts", "stone_profile", "touchdown_ticks", "write_video",
+    "plot_velocity", "plot_walk", "pose_robot", "render_frames", "render_png", "save_figure",
+    "snapshot_strip", "standing_qpos", "step_starts", "stone_profile", "touchdown_ticks", "write_video",
 ]

@@ -99,6 +99,16 @@ class VizFileError(AfmpcError):
 # --- log access ------------------------------------------------------------------------------------
 
 
+def pose_robot(model, data, qpos: np.ndarray, full: bool = True) -> None:
+    """Put the robot of a scene (``model``, ``data``: MuJoCo) in a logged pose: the first ROBOT_NQ
+    entries of ``qpos`` (a log row may carry more), then forward (``full``: what a camera or viewer
+    needs, e.g. the subtree CoM a tracking camera follows) or kinematics only (body poses)."""
+    import mujoco
+
+    data.qpos[:ROBOT_NQ] = qpos[:ROBOT_NQ]
+    (mujoco.mj_forward if full else mujoco.mj_kinematics)(model, data)
+
+
 def log_time(log: Log) -> np.ndarray:
     """(T,) time of every tick [s]: the ``t`` channel, or ticks of LOG_DT_S from 0."""
     if "t" in log:

@@ -37,6 +37,7 @@ from afmpc.viz.common import (
     OverlayStyle,
     VizFileError,
     _save,
+    pose_robot,
 )
 
 # --- rendering -------------------------------------------------------------------------------------
@@ -105,8 +106,7 @@ def render_frames(model: mujoco.MjModel, qpos: np.ndarray, camera: str = "track"
     frames = []
     with _renderer(model, camera, width, height) as renderer:
         for row in qpos:
-            data.qpos[:ROBOT_NQ] = row
-            mujoco.mj_forward(model, data)  # the track camera follows the subtree CoM
+            pose_robot(model, data, row)
             renderer.update_scene(data, camera=camera, scene_option=option)
             frames.append(renderer.render().copy())
     return frames
@@ -248,8 +248,7 @@ def write_video(model: mujoco.MjModel, log_qpos: np.ndarray, times: np.ndarray, 
             raise VizFileError(f"cannot write video {str(path)!r} ({exc})") from exc
         with writer:
             for k in iterator:
-                data.qpos[:ROBOT_NQ] = log_qpos[ticks[k], :ROBOT_NQ]
-                mujoco.mj_forward(model, data)
+                pose_robot(model, data, log_qpos[ticks[k]])
                 renderer.update_scene(data, camera=camera, scene_option=option)
                 frame = renderer.render()
                 if text is not None:
