@@ -1,10 +1,9 @@
-"""Built NLPs kept for reuse: building one takes seconds, solving it a fraction of that.
+"""Built NLPs kept for reuse: a sweep meets the same gait layouts again and again.
 
-The cache lives in memory. Kept on disk it would not make a cold ``afmpc plan`` faster, measured
-on a 5-stone layout (machine under load): ``casadi.nlpsol`` takes 9.0 of the 9.5 s build
-(the SX Jacobian and Lagrangian Hessian); the built solver serialises to 121 MB, which
-``casadi.Function.load`` reads back in 7.9 s; generated C code is 40 MB (20 s to write) and
-``gcc -O1`` had not compiled it after 10 minutes.
+The cache lives in memory. Since the derivatives are assembled block by block
+(:mod:`afmpc.trajopt.blocks`) a build takes about 0.2 s, a third of a solve, so nothing is kept
+on disk. (With the whole-graph SX derivatives a build took 1.4-2.1 s idle; the built solver
+serialised to 121 MB that ``casadi.Function.load`` read back in 7.9 s, slower than building.)
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The NLP of eq. 4-6 for one gait layout: decision variables, constraints, bounds, IPOPT.
 
-Multiple shooting with CasADi (SX, exact derivatives), solved by IPOPT + MUMPS. The constraints
-per knot (:func:`knot_function`) and per interval (:func:`interval_function`) are CasADi functions
-that tests evaluate on their own; :class:`TrajOptProblem` maps them over the horizon. Everything
+Multiple shooting with CasADi (exact derivatives), solved by IPOPT + MUMPS. The constraints per
+knot (:func:`knot_function`) and per interval (:func:`interval_function`) are SX functions that
+tests evaluate on their own; :class:`TrajOptProblem` maps them over the horizon as blocks of an MX
+graph whose derivatives are assembled block by block (:mod:`afmpc.trajopt.blocks`). Everything
 that depends on the course (start state, foothold bounds, platform heights) enters as variable
 bounds or parameters, so one built problem serves every course with the same layout.
 """
@@ -21,6 +22,7 @@ from afmpc.errors import ConfigError, SolverError
 from afmpc.model import L_SELECT, LEGS, RobotModel
 from afmpc.plan import Plan, SolverReport
 from afmpc.terrain import Terrain
+from afmpc.trajopt.blocks import Block, BlockDerivatives
 from afmpc.trajopt.footsteps import FootstepSelection, select_footsteps
 from afmpc.trajopt.guess import initial_guess
 from afmpc.trajopt.options import GaitLayout, TrajOptOptions
@@ -112,6 +114,43 @@ def interval_function(
     return fn, lo, hi
 
 
+def _knot_block(knot: ca.Function) -> ca.Function:
+    """Block of a knot: z = [x, p_feet, q], params [y_ref, z_ref, v_ref] -> (kinematics rows, cost)."""
+    z, p = ca.SX.sym("z", NX + 16), ca.SX.sym("p", 3)
+    g, cost, _, _ = knot(z[:NX], z[NX : NX + 6], z[NX + 6 :], p[0], p[1], p[2])
+    return ca.Function("knot_block", [z, p], [g, cost])
+
+
+def _interval_block(fn: ca.Function, knot: ca.Function, gravity_moment: bool) -> ca.Function:
+    """Block of an interval: z = [x, x_next, p_feet, q, u, dt], no params -> (rows, cost); the
+    whole CoM's offset (used only with ``gravity_moment``) from the knot's kinematics."""
+    z, p = ca.SX.sym("z", 2 * NX + 16 + NU + 1), ca.SX.sym("p", 0)
+    x, x_next, pf, q = z[:NX], z[NX : 2 * NX], z[2 * NX : 2 * NX + 6], z[2 * NX + 6 : 2 * NX + 16]
+    u, dt = z[2 * NX + 16 : 2 * NX + 16 + NU], z[-1]
+    r = knot(x, pf, q, 0.0, 0.0, 0.0)[3] if gravity_moment else ca.SX.zeros(3)
+    g, cost = fn(x, x_next, pf, q, u, dt, r)
+    return ca.Function(f"{fn.name()}_block", [z, p], [g, cost])
+
+
+def _period_block(weight: float) -> ca.Function:
+    """Block of two consecutive steps: z = [dt_prev, dt], params [K_prev, K] -> (no rows, the cost
+    of the period's change)."""
+    z, p = ca.SX.sym("z", 2), ca.SX.sym("p", 2)
+    cost = weight * ((p[1] * z[1] - p[0] * z[0]) / KNOTS_PER_STEP) ** 2
+    return ca.Function("period_block", [z, p], [ca.SX(0, 1), cost])
+
+
+def _policy_block(knot: ca.Function) -> ca.Function:
+    """Block of eq. 6g at a touchdown: z = [stance foot (x, y), x, q, dt of the stance step],
+    params [K of the stance step, stance leg] -> (residual p_foot - p_hip - T/2 v (2), no cost)."""
+    z, p = ca.SX.sym("z", 2 + NX + 10 + 1), ca.SX.sym("p", 2)
+    x, q, dt = z[2 : 2 + NX], z[2 + NX : 2 + NX + 10], z[-1]
+    hips = knot(x, ca.SX.zeros(6), q, 0.0, 0.0, 0.0)[2]
+    p_hip = (1 - p[1]) * hips[0:2] + p[1] * hips[3:5]  # the stance leg's (p[1] is 0 or 1)
+    t_stance = p[0] * dt
+    return ca.Function("policy_block", [z, p], [z[0:2] - p_hip - (t_stance / 2) * x[9:11], ca.SX(1, 1)])
+
+
 @dataclass
 class _Index:
     """Where each block of the decision vector w lives (all column-major CasADi reshapes)."""
@@ -186,20 +225,22 @@ class TrajOptProblem:
         N, S = lay.n_intervals, self.n_steps
         step_of = lay.interval_steps()
         idx = self.index
-        # One SX graph (the mapped per-knot functions are inlined): IPOPT then evaluates plain SX
-        # derivatives. Measured on 4 stones: SX builds in 1.1 s and solves in 0.25 s; an MX graph of
-        # the same mapped functions builds in 0.24 s but solves in 0.94 s (MX Hessian evaluation),
-        # and the build is paid once per gait layout (see ``ProblemCache``).
-        w = ca.SX.sym("w", idx.size)
-        X = ca.reshape(w[idx.x : idx.p_foot], NX, N + 1)
-        PF = ca.reshape(w[idx.p_foot : idx.q], 6, N + 1)
-        Q = ca.reshape(w[idx.q : idx.u], 10, N + 1)
-        U = ca.reshape(w[idx.u : idx.dt], NU, N)
-        DT = w[idx.dt : idx.size]
+        # An MX graph of mapped block calls, with the derivatives assembled block by block
+        # (afmpc.trajopt.blocks): on a 6-stone course one SX graph built in 1.9 s (1.1 s of it the
+        # Lagrangian Hessian) and solved with 3.8 ms per Hessian evaluation; plain MX built in
+        # 0.5 s but IPOPT's MX derivatives took 24 ms per Hessian evaluation.
+        w = ca.MX.sym("w", idx.size)
         # parameters: the course's lateral line (the start platform's centre) and, per knot, the
         # nominal CoM height over the stance foot's surface (see ``references``)
-        ref = ca.SX.sym("ref", 1 + 2 * (N + 1))
+        ref = ca.MX.sym("ref", 1 + 2 * (N + 1))
+        knots = np.arange(N + 1)
+        x_i = idx.x + NX * knots[None, :] + np.arange(NX)[:, None]  # (12, N+1) w index of X[:, k]
+        pf_i = idx.p_foot + 6 * knots[None, :] + np.arange(6)[:, None]
+        q_i = idx.q + 10 * knots[None, :] + np.arange(10)[:, None]
+        u_i = idx.u + NU * knots[None, :-1] + np.arange(NU)[:, None]
+        dt_i = idx.dt + np.arange(S)
 
+        self._n_g = 0
         g: list = []
         lbg: list[np.ndarray] = []
         ubg: list[np.ndarray] = []
@@ -207,73 +248,88 @@ class TrajOptProblem:
         def add(expr, lo, hi) -> None:
             g.append(expr)
             m = expr.shape[0]
+            self._n_g += m
             lbg.append(np.broadcast_to(np.asarray(lo, float), (m,)).copy())
             ubg.append(np.broadcast_to(np.asarray(hi, float), (m,)).copy())
 
-        knot = knot_function(self.legs, o, self.params.mass_kg).map(N + 1)
-        g_knot, c_knot, hips, com_offset = knot(
-            X, PF, Q, ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T
-        )
-        add(ca.vec(g_knot), 0.0, 0.0)
+        derivatives = BlockDerivatives(idx.size, 0, w, ref)
+
+        def block(fn, z_index, params) -> tuple[ca.MX, ca.MX]:
+            return derivatives.add(Block(fn, z_index, params, self._n_g))
+
+        knot = knot_function(self.legs, o, self.params.mass_kg)
+        knot_params = ca.vertcat(ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T)
+        g_knot, c_knot = block(_knot_block(knot), np.vstack([x_i, pf_i, q_i]), knot_params)
+        add(g_knot, 0.0, 0.0)
         cost = ca.sum2(c_knot)
 
-        dt_k = ca.vertcat(*[DT[step_of[k]] for k in range(N)]).T  # (1, N): the step's dt per interval
         for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
-            cols = [
+            cols = np.array([
                 k for k in range(N)
                 if lay.stance_leg(step_of[k]) == s and (lay.foothold_kind(step_of[k]) == "stone") == on_stone
-            ]
-            if not cols:
+            ], dtype=int)
+            if not cols.size:
                 continue
             fn, lo, hi = self.interval_function(s, on_stone)
-            cols1 = [k + 1 for k in cols]
-            g_int, c_int = fn.map(len(cols))(
-                X[:, cols], X[:, cols1], PF[:, cols], Q[:, cols], U[:, cols], dt_k[:, cols],
-                com_offset[:, cols],
-            )
-            add(ca.vec(g_int), np.tile(lo, len(cols)), np.tile(hi, len(cols)))
+            z = np.vstack([x_i[:, cols], x_i[:, cols + 1], pf_i[:, cols], q_i[:, cols], u_i[:, cols],
+                           dt_i[np.asarray(step_of)[cols]][None, :]])
+            g_int, c_int = block(_interval_block(fn, knot, o.gravity_moment), z, ca.MX(0, cols.size))
+            add(g_int, np.tile(lo, cols.size), np.tile(hi, cols.size))
             cost += ca.sum2(c_int)
 
-        period = [lay.knots[l] * DT[l] for l in range(S)]
+        if S > 1:  # the period's change from step to step
+            K = np.asarray(lay.knots, float)
+            _, c_period = block(
+                _period_block(o.w_period_change), np.vstack([dt_i[:-1], dt_i[1:]]),
+                ca.MX(ca.DM(np.vstack([K[:-1], K[1:]]))),
+            )
+            cost += ca.sum2(c_period)
+
+        # the stance foot stays put; the swing foot follows a fixed-shape arc from lift-off (knot k0)
+        # to touchdown: linear rows, built on an SX copy of w for their constant Jacobian
+        w_sx = ca.SX.sym("w", idx.size)
+        PF = ca.reshape(w_sx[idx.p_foot : idx.q], 6, N + 1)
+        linear = []
         for l in range(S):
             s = lay.stance_leg(l)
             sw = 1 - s
-            k0, K = lay.step_start(l), lay.knots[l]
-            if l > 0:
-                cost += o.w_period_change * ((period[l] - period[l - 1]) / KNOTS_PER_STEP) ** 2
-            # the stance foot stays put
-            ks = range(k0 + 1, k0 + K + 1)
-            add(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, k0], 1, K)),
-                0.0, 0.0)
-            # the swing foot follows a fixed-shape arc from lift-off (knot k0) to touchdown
+            k0, K_l = lay.step_start(l), lay.knots[l]
+            ks = range(k0 + 1, k0 + K_l + 1)
+            linear.append(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, k0], 1, K_l)))
             p_lo = PF[3 * sw : 3 * sw + 3, k0]
-            p_td = PF[3 * sw : 3 * sw + 3, k0 + K]
-            for j in range(1, K):
-                r = j / K
+            p_td = PF[3 * sw : 3 * sw + 3, k0 + K_l]
+            for j in range(1, K_l):
+                r = j / K_l
                 lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
-                add(PF[3 * sw : 3 * sw + 3, k0 + j] - ((1 - r) * p_lo + r * p_td + lift), 0, 0)
+                linear.append(PF[3 * sw : 3 * sw + 3, k0 + j] - ((1 - r) * p_lo + r * p_td + lift))
+        linear = ca.vertcat(*linear)
+        A = ca.Function("A", [w_sx], [ca.jacobian(linear, w_sx)])(np.zeros(idx.size))
+        b = -np.asarray(ca.Function("b", [w_sx], [linear])(np.zeros(idx.size))).ravel()
+        add(derivatives.add_linear(self._n_g, A), b, b)
 
         # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l), on the platforms too,
         # where along x it holds within a band. With the platform footholds left free the optimum
         # walked the run-up with crossed feet on the centre line and put each foot under the body,
         # so that it lifted off 0.3 m behind the hip with the knee straight, where the swing leg
         # cannot follow; held exactly along x, the run-up's speed jumped between two knots.
-        for l in range(1, S + 1):
-            k = lay.step_start(l)
-            n = lay.stance_leg(l)
-            t_stance = period[min(l, S - 1)]
-            p_hip = hips[3 * n : 3 * n + 2, k]
-            v = X[9:11, k]
-            residual = PF[3 * n : 3 * n + 2, k] - p_hip - (t_stance / 2) * v
-            if lay.foothold_kind(l) == "stone":
-                add(residual, 0.0, 0.0)
-            else:  # a platform: sideways exact, along x within a band (the run-up accelerates)
-                tol = o.platform_policy_tolerance_m
-                add(residual, [-tol, 0.0], [tol, 0.0])
+        touchdowns = np.arange(1, S + 1)
+        k_td = np.array([lay.step_start(l) for l in touchdowns])
+        leg = np.array([lay.stance_leg(l) for l in touchdowns])
+        stance_step = np.minimum(touchdowns, S - 1)
+        z = np.vstack([pf_i[3 * leg, k_td], pf_i[3 * leg + 1, k_td], x_i[:, k_td], q_i[:, k_td],
+                       dt_i[stance_step][None, :]])
+        params = ca.MX(ca.DM(np.vstack([np.asarray(lay.knots, float)[stance_step], leg])))
+        g_policy, _ = block(_policy_block(knot), z, params)
+        tol = o.platform_policy_tolerance_m
+        on_stone = np.array([lay.foothold_kind(l) == "stone" for l in touchdowns])
+        add(g_policy, np.column_stack([np.where(on_stone, 0.0, -tol), np.zeros(S)]).ravel(),
+            np.column_stack([np.where(on_stone, 0.0, tol), np.zeros(S)]).ravel())
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)
-        nlp = {"x": w, "p": ref, "f": cost, "g": ca.vertcat(*g)}
+        g_all = ca.vertcat(*g)
+        derivatives.n_g = self._n_g
+        nlp = {"x": w, "p": ref, "f": cost, "g": g_all}
         ipopt = {
             "print_level": 0,
             "sb": "yes",
@@ -284,7 +340,11 @@ class TrajOptProblem:
             "max_wall_time": o.max_wall_time_s,
             "mu_strategy": "adaptive",
         }
-        self.solver = ca.nlpsol("trajopt", "ipopt", nlp, {"ipopt": ipopt, "print_time": False})
+        #: The NLP (MX: x, p, f, g) and IPOPT's derivative functions of it (grad_f, jac_g, hess_lag).
+        self.nlp = nlp
+        self.derivatives = derivatives.functions(cost, g_all)
+        opts = {"ipopt": ipopt, "print_time": False, **self.derivatives}
+        self.solver = ca.nlpsol("trajopt", "ipopt", nlp, opts)
         self.n_constraints = int(self._g_lb.size)
 
     # ------------------------------------------------------------------ course-dependent data
