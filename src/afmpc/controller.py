@@ -19,10 +19,9 @@ from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
 from afmpc.swing import SwingConfig, swing_force, swing_trajectory, vertical_fraction_for
-from afmpc.types import BodyTarget, RobotState
+from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
-CONTROLLERS = ("mpc", "mpc+wbc")
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
 
 

@@ -45,9 +45,8 @@ from afmpc.reference import (
 )
 from afmpc.terrain import Stone, Terrain
 from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
-from afmpc.types import RobotState
+from afmpc.types import MODES, RobotState
 
-MODES = ("fixed", "manual", "optimized")
 #: Speed-up ramp of the policy modes on a course [s] (see WalkOptions.ramp_s).
 COURSE_RAMP_S = 1.0
 

@@ -18,11 +18,14 @@ import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline
 
 from afmpc.errors import AfmpcError
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 #: Keys of the .npz file, all required by :meth:`Plan.load` (report keys are prefixed "report_").
 _ARRAY_KEYS = (
@@ -220,7 +223,11 @@ class Plan:
         """Piecewise-linear interpolant (degree-1 B-spline) of [x (12), p_foot (6)] over the knots.
 
         Built once per plan; evaluating it is half the cost of locating the interval and blending
-        by hand (16 vs 33 us per call, measured), and equal to that to 1e-14."""
+        by hand (16 vs 33 us per call, measured), and equal to that to 1e-14. scipy.interpolate is
+        imported here, not with the module: its import (0.5-1.3 s) was most of a cold ``afmpc
+        plan``, which never interpolates."""
+        from scipy.interpolate import make_interp_spline
+
         y = np.concatenate([self.x, self.p_foot.reshape(self.t.size, 6)], axis=1)
         return make_interp_spline(self.t, y, k=1)
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from afmpc.factory import MODES
+from afmpc.types import MODES
 
 #: A record's ``outcome``: the run walked (and succeeded or not), or never did and why.
 WALKED, PLAN_FAILED, ERROR, CRASHED = "walked", "plan_failed", "error", "crashed"

@@ -9,6 +9,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: The torque mappings of the control loop: "mpc+wbc" (the paper's) or "mpc" (tau = -J^T u).
+CONTROLLERS = ("mpc", "mpc+wbc")
+#: How a walk picks its gait periods: one fixed period, the manual gap/speed rule, or the plan.
+MODES = ("fixed", "manual", "optimized")
+
 
 @dataclass
 class RobotState:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from afmpc.cli._common import bounded_float, comma_list
-from afmpc.controller import CONTROLLERS, ControllerConfig
 from afmpc.errors import AfmpcError
-from afmpc.factory import controller_config as make_controller_config
-from afmpc.sweep import jsonable
+from afmpc.types import CONTROLLERS
+
+if TYPE_CHECKING:
+    from afmpc.controller import ControllerConfig
 
 
 def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc") -> None:
@@ -30,6 +32,8 @@ _inertia = comma_list(
 
 def controller_config(args: argparse.Namespace, controller: str | None = None) -> ControllerConfig:
     """The controller options of a command's arguments (``controller`` overrides --controller)."""
+    from afmpc.factory import controller_config as make_controller_config
+
     return make_controller_config(controller or args.controller, args.mpc_inertia)
 
 
@@ -42,5 +46,7 @@ def out_dir(path: Path) -> Path:
 
 
 def write_json(path: Path, data) -> Path:
+    from afmpc.sweep import jsonable
+
     path.write_text(json.dumps(jsonable(data), indent=2) + "\n")
     return path

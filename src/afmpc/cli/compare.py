@@ -10,8 +10,8 @@ from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
 from afmpc.cli._runs import add_controller_options, out_dir, write_json
 from afmpc.engines import ENGINES
 from afmpc.report import NOT_WALKED
-from afmpc.sweep import MODES
 from afmpc.terrain import MIN_START_LENGTH_M
+from afmpc.types import MODES
 
 #: Row labels of the snapshot strip: the paper's cases 1-3, short enough for the row height.
 MODE_LABELS = {
