@@ -108,7 +108,12 @@ def assert_eq13_eq14(robot, cfg: WbcConfig, res, call, terms: Terms) -> None:
     a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
     assert np.abs(J @ res.qdd_cmd - a_contact).max(initial=0.0) <= 1e-6
     for foot, acc in (swing_acc or {}).items():
-        assert np.abs(terms.Jc[foot] @ res.qdd_cmd - acc).max() <= 1e-6
+        # the foot's acceleration J qdd + Jdot v (Jdot v: the model's drift, checked against finite
+        # differences in test_model) in the contact rows' frame is the planned one
+        d = robot.foot_drift_accelerations()[foot]
+        yaw = np.arctan2(terms.R[1, 0], terms.R[0, 0])
+        drift = np.r_[d[:3], -np.sin(yaw) * d[3] + np.cos(yaw) * d[4], d[5]]
+        assert np.abs(terms.Jc[foot] @ res.qdd_cmd + drift - acc).max() <= 1e-6
 
 
 def random_state(robot: RobotModel, rng: np.random.Generator, v_scale: float):
