@@ -1,0 +1,34 @@
+"""End to end at two speeds (issue 11, item 7): a generated course with a drawn start platform is
+planned, walked to the goal in MuJoCo and scored in the optimized mode, with the CoM tracking
+measured against the plan.
+
+The course (seed 5017: 6 stones, a 1.35 m start platform) is one of the seeds 5000-5019 used to
+decide controller designs in the session of 2026-12-15, not one of the reporting seeds of
+BENCHMARKS.md. The tracking bounds are what the controller achieves there with some margin, not
+the issue's targets (RMS height error 1.5 cm, RMS pitch 3 deg), which it does not reach yet
+(BENCHMARKS.md); the touchdown foot-pitch bound is the issue's target.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from afmpc.sweep import WALKED, CourseTask, walk_course
+
+SEED, STONES, PLATFORM_M = 5017, 6, 1.35
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed", [1.0, 2.0])
+def test_optimized_course_to_the_goal(speed: float) -> None:
+    task = CourseTask(mode="optimized", seed=SEED, n_stones=STONES, speed_mps=speed, platform_m=PLATFORM_M)
+    record, _ = walk_course(task)
+    assert record["outcome"] == WALKED, record["reason"]
+    assert record["success"], record["reason"]
+    assert record["missed_footholds"] == 0
+    assert record["stones_reached"] == record["stepping_stones"]
+    tracking = record["plan_tracking"]
+    assert tracking["touchdown_foot_pitch_median_rad"] <= 0.1
+    assert tracking["rms_com_z_m"] <= 0.03
+    assert tracking["rms_com_x_m"] <= 0.04
+    assert tracking["rms_pitch_rad"] <= 0.15
