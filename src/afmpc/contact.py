@@ -152,6 +152,12 @@ class ContactLimits:
         """c with |M_z| <= c F_z [m]."""
         return self.mu * self.yaw_moment_arm_m
 
+    def foot_range(self, x_min_m: float, x_max_m: float, margin_m: float) -> tuple[float, float]:
+        """Where the foot's centre may stand along x so that the whole line foot (heel behind,
+        toe ahead) stays ``margin_m`` inside [x_min_m, x_max_m]: (rear, front) [m]; rear > front
+        when the surface is too short for the foot."""
+        return x_min_m + self.heel_m + margin_m, x_max_m - self.toe_m - margin_m
+
     def cop_interval(self) -> tuple[float, float]:
         """Where the centre of pressure may be along the foot on flat ground [m] (heel negative)."""
         return -self.cop_margin * self.heel_m, self.cop_margin * self.toe_m

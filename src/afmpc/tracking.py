@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from afmpc.contact import ContactLimits, foot_geometry
+from afmpc.contact import ContactLimits
 from afmpc.gait import GaitSchedule
 from afmpc.plan import Plan
 from afmpc.reference import Reference
@@ -87,12 +87,10 @@ class PlanReference(Reference):
             else:
                 self._stance_stone.append(None)
         terrain = plan.terrain()
-        margin = FOOT_MARGIN_M
-        foot = foot_geometry()
         self._platform_x = []
         for l in range(len(steps)):
             stone = terrain.stones[int(stones[l])]
-            self._platform_x.append((stone.x_min + foot.heel_m + margin, stone.x_max - foot.toe_m - margin))
+            self._platform_x.append(self.config.limits.foot_range(stone.x_min, stone.x_max, FOOT_MARGIN_M))
         self._targets = np.array([s.swing_target for s in steps])  # (S, 3) landing of step l's swing
         self._swing_foot = np.array([1 - s.stance for s in steps])
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)

@@ -16,14 +16,14 @@ from afmpc.trajopt.options import TrajOptOptions
 def check_platforms(terrain: Terrain, options: TrajOptOptions) -> None:
     """Refuse a start platform with no room ahead of the feet and a goal shorter than a foot."""
     o = options
-    toe, heel = o.limits.toe_m, o.limits.heel_m
     start, goal = terrain.start, terrain.goal
-    if start.x_max - toe - o.foot_margin_m <= terrain.start_foot_x:
+    if o.limits.foot_range(start.x_min, start.x_max, o.foot_margin_m)[1] <= terrain.start_foot_x:
         raise InfeasiblePlanError(
             f"stone 0: the start platform ends {start.x_max - terrain.start_foot_x:.3f} m ahead of "
             f"the feet, no room for a run-up step"
         )
-    if goal.x_max - toe - o.foot_margin_m < goal.x_min + heel + o.foot_margin_m:
+    rear, front = o.limits.foot_range(goal.x_min, goal.x_max, o.foot_margin_m)
+    if front < rear:
         raise InfeasiblePlanError(
             f"stone {len(terrain.stones) - 1}: the goal platform ({goal.size_x:.3f} m) is shorter "
             f"than a foot"

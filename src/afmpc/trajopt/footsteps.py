@@ -130,17 +130,20 @@ def _nodes(terrain: Terrain, options: TrajOptOptions) -> list[_Node]:
     stone long enough for the whole foot and margins, its usable rear and front ends (one step or
     two on it); the goal platform's usable rear edge."""
     o = options
-    heel, toe, margin = o.limits.heel_m, o.limits.toe_m, o.foot_margin_m
     last = len(terrain.stones) - 1
-    nodes = [_Node(0, terrain.start.x_max - toe - margin, True)]
+
+    def usable(stone) -> tuple[float, float]:
+        return o.limits.foot_range(stone.x_min, stone.x_max, o.foot_margin_m)
+
+    nodes = [_Node(0, usable(terrain.start)[1], True)]
     for i in range(1, last):
         s = terrain.stones[i]
-        rear, front = s.x_min + heel + margin, s.x_max - toe - margin
+        rear, front = usable(s)
         if front > rear:
             nodes += [_Node(i, rear, True), _Node(i, front, True)]
         else:
             nodes.append(_Node(i, s.x - o.stone_offset_m, False))
-    nodes.append(_Node(last, terrain.goal.x_min + heel + margin, True))
+    nodes.append(_Node(last, usable(terrain.goal)[0], True))
     return nodes
 
 
@@ -201,7 +204,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     profile = speed_profile(terrain, o, com_height_m)
     chosen = _select_stones(terrain, o, profile)
     goal_index = len(terrain.stones) - 1
-    goal_rear = terrain.goal.x_min + o.limits.heel_m + o.foot_margin_m
+    goal_rear, goal_front = o.limits.foot_range(terrain.goal.x_min, terrain.goal.x_max, o.foot_margin_m)
     stone_x = [x for _, x in chosen]
     first_x = stone_x[0] if stone_x else goal_rear
     t_run = KNOTS_PER_STEP * DT_MAX_S
@@ -215,7 +218,6 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     x = list(runup_x) + stone_x
     last = x[-1]
     v_goal = profile.speed_at(goal_rear)
-    goal_front = terrain.goal.x_max - o.limits.toe_m - o.foot_margin_m
     goal_len = min(v_goal * t_run, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
     x += [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
     x_arr = np.array(x)

@@ -351,7 +351,6 @@ class TrajOptProblem:
     def foothold_bounds(self, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
         """Bounds (S + 1, 2, 3) of the footholds P_0..P_S [m]: per foothold, the stance foot's box."""
         o, lay = self.options, self.layout
-        toe, heel = o.limits.toe_m, o.limits.heel_m
         S = self.n_steps
         lo = np.zeros((S + 1, 3))
         hi = np.zeros((S + 1, 3))
@@ -363,8 +362,7 @@ class TrajOptProblem:
                 # foot's middle, not its ankle, on the stone keeps the toe off the next stone.
                 lo[j, 0] = hi[j, 0] = stone.x - o.stone_offset_m
             else:
-                lo[j, 0] = stone.x_min + heel + o.foot_margin_m
-                hi[j, 0] = stone.x_max - toe - o.foot_margin_m
+                lo[j, 0], hi[j, 0] = o.limits.foot_range(stone.x_min, stone.x_max, o.foot_margin_m)
             half_y = 0.5 * stone.size_y - o.foot_margin_m
             lo[j, 1], hi[j, 1] = stone.y - half_y, stone.y + half_y
             lo[j, 2] = hi[j, 2] = stone.top
