@@ -7,7 +7,7 @@ one step between two footholds is out of reach, or None. The footstep selection
 
 from __future__ import annotations
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP
+from afmpc.contact import DT_MAX_S, DT_MIN_S
 from afmpc.errors import InfeasiblePlanError
 from afmpc.terrain import Terrain
 from afmpc.trajopt.options import TrajOptOptions
@@ -70,8 +70,9 @@ def step_violation(
             )
         return f"{length_m:.3f} m from {where}, more than the longest step {o.max_step_m:.3f} m (max_step_m)"
     v = length_m / period_s
-    lo = (1.0 - o.speed_tolerance) * v * KNOTS_PER_STEP * DT_MIN_S
-    hi = min((1.0 + o.speed_tolerance) * v * o.max_step_period_s, o.max_step_m)
+    t_lo, t_hi = o.step_period_range_s
+    lo = (1.0 - o.speed_tolerance) * v * t_lo
+    hi = min((1.0 + o.speed_tolerance) * v * t_hi, o.max_step_m)
     if lo <= length_m <= hi:
         return None
     why, limit = ("shorter", lo) if length_m < lo else ("longer", hi)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, knots_for_period
+from afmpc.contact import DT_MAX_S, KNOTS_PER_STEP, knots_for_period
 from afmpc.dynamics import GRAVITY
 from afmpc.errors import InfeasiblePlanError
 from afmpc.terrain import Terrain
@@ -111,8 +111,7 @@ class FootstepSelection:
 
     def knot_times(self) -> np.ndarray:
         """(N+1,) estimated knot times [s]."""
-        dt = np.repeat(self.periods_s / np.asarray(self.layout.knots), self.layout.knots)
-        return np.concatenate([[0.0], np.cumsum(dt)])
+        return self.layout.knot_times(self.periods_s / np.asarray(self.layout.knots))
 
 
 @dataclass(frozen=True)
@@ -155,7 +154,7 @@ def _select_stones(
     o = options
     nodes = _nodes(terrain, o)
     times = [profile.time_at(n.x) for n in nodes]
-    t_lo, t_hi = step_period_range(o)
+    t_lo, t_hi = o.step_period_range_s
     t_mid = math.sqrt(t_lo * t_hi)
     best = np.full(len(nodes), np.inf)
     prev = np.full(len(nodes), -1)
@@ -188,11 +187,6 @@ def _select_stones(
     return path[::-1]
 
 
-def step_period_range(options: TrajOptOptions) -> tuple[float, float]:
-    """Shortest and longest single-support period of a step [s]."""
-    return KNOTS_PER_STEP * DT_MIN_S, options.max_step_period_s
-
-
 def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: float) -> FootstepSelection:
     """Stones, run-up, goal steps and knots for a (nominal) course; see the module doc.
 
@@ -222,7 +216,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     x += [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
     x_arr = np.array(x)
     periods = np.diff([profile.time_at(xi) for xi in x_arr])
-    periods = np.clip(periods, *step_period_range(o))
+    periods = np.clip(periods, *o.step_period_range_s)
     stones = (0,) * (n_runup + 1) + tuple(i for i, _ in chosen) + (goal_index,) * o.goal_steps
     knots = tuple(knots_for_period(T) for T in periods)
     layout = GaitLayout(stones, knots, len(terrain.stones), o.first_stance_leg)

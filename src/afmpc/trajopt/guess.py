@@ -34,7 +34,7 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain, selection: Footstep
     P = np.clip(P, P_lo, P_hi)
     step_dt = np.clip(selection.periods_s / knots, DT_MIN_S, DT_MAX_S)
     T = knots * step_dt
-    t = np.concatenate([[0.0], np.cumsum(np.repeat(step_dt, knots))])
+    t = lay.knot_times(step_dt)
     # CoM x through the stance foot at mid-stance; z at nominal height over the foothold
     off = -problem.foot_offset[:, 0].mean()
     v_end = selection.profile.speed_at(float(selection.foothold_x[-1]))

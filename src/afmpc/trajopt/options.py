@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from afmpc.contact import MAX_STEP_LENGTH_M, MAX_STEP_PERIOD_S, ContactLimits
+import numpy as np
+
+from afmpc.contact import DT_MIN_S, KNOTS_PER_STEP, MAX_STEP_LENGTH_M, MAX_STEP_PERIOD_S, ContactLimits
 from afmpc.errors import ConfigError
 from afmpc.terrain import NOMINAL_SIZE_X_M
 
@@ -126,6 +128,12 @@ class TrajOptOptions:
     """Stance foot of the first step: 0 = left (the right foot steps first), 1 = right."""
 
     @property
+    def step_period_range_s(self) -> tuple[float, float]:
+        """Shortest and longest single-support period of a step [s]: K_l dt with dt >= DT_MIN_S
+        and K_l >= KNOTS_PER_STEP, up to ``max_step_period_s``."""
+        return KNOTS_PER_STEP * DT_MIN_S, self.max_step_period_s
+
+    @property
     def stone_offset_m(self) -> float:
         """Where a stepping stone's centre is relative to the foot_center on it, along x [m]."""
         if self.stone_foot_offset_m is None:
@@ -234,6 +242,10 @@ class GaitLayout:
     def step_start(self, l: int) -> int:
         """Knot at which step l starts (l = S: the final touchdown)."""
         return sum(self.knots[:l])
+
+    def knot_times(self, step_dt: np.ndarray) -> np.ndarray:
+        """(N+1,) knot times [s] for one dt per step (``step_dt`` (S,))."""
+        return np.concatenate([[0.0], np.cumsum(np.repeat(step_dt, self.knots))])
 
     def interval_steps(self) -> list[int]:
         """The step each interval k = 0..N-1 belongs to."""

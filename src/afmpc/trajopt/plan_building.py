@@ -29,8 +29,7 @@ def to_plan(
     lay = problem.layout
     N, S = lay.n_intervals, problem.n_steps
     v = problem.index.unpack(w)
-    dt = np.repeat(v["step_dt"], lay.knots)
-    t = np.concatenate([[0.0], np.cumsum(dt)])
+    t = lay.knot_times(v["step_dt"])
     contact = np.zeros((N + 1, 2), dtype=np.int8)
     for l in range(S):
         contact[lay.step_start(l) : lay.step_start(l + 1), lay.stance_leg(l)] = 1
@@ -46,7 +45,7 @@ def to_plan(
     report = replace(report, first_stone_speed_mps=first_speed, full_speed_stone=full)
     return Plan(
         t=t,
-        dt=dt,
+        dt=np.repeat(v["step_dt"], lay.knots),
         x=v["x"].copy(),
         p_foot=v["p_foot"].copy(),
         q=v["q"].copy(),
