@@ -97,6 +97,11 @@ class GaitSchedule:
         self.sample_step = np.array(owner)
         self.sample_t = np.concatenate([[0.0], np.cumsum(self.sample_dt)])
         self.step_t = np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.steps])])
+        # A control tick asks for the phase of the same time 3-5 times (controller, reference,
+        # log) and for the same samples every tick: both are pure functions of this immutable
+        # schedule, so the last phase and every sample asked for are kept.
+        self._phase: tuple[float, GaitPhase] | None = None
+        self._samples: dict[int, Sample] = {}
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -154,6 +159,12 @@ class GaitSchedule:
 
     def sample(self, i: int) -> Sample:
         """Sampling interval i, past the end extending the last two steps."""
+        s = self._samples.get(i)
+        if s is None:
+            s = self._samples[i] = self._make_sample(i)
+        return s
+
+    def _make_sample(self, i: int) -> Sample:
         if i < len(self.sample_dt):
             j = int(self.sample_step[i])
             return Sample(float(self.sample_dt[i]), self.steps[j], j)
@@ -172,6 +183,15 @@ class GaitSchedule:
         return float(self.sample_t[-1] + (i - len(self.sample_dt)) * self.steps[-1].dt_s)
 
     def phase_at(self, t: float) -> GaitPhase:
+        """Where the gait is at time t [s]."""
+        last = self._phase
+        if last is not None and last[0] == t:
+            return last[1]
+        phase = self._phase_at(t)
+        self._phase = (t, phase)
+        return phase
+
+    def _phase_at(self, t: float) -> GaitPhase:
         i = self.sample_at(t)
         s = self.sample(i)
         step, j = s.step, s.step_index

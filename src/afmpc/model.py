@@ -164,6 +164,7 @@ class RobotModel:
         self.gravity = np.array(pm.gravity.linear)
         self._q: np.ndarray | None = None  # the configuration of the last update
         self._M_inv: np.ndarray | None = None  # M^-1 of it, computed when first asked for
+        self._J_feet: np.ndarray | None = None  # the foot Jacobians of it, likewise
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
@@ -201,6 +202,7 @@ class RobotModel:
         M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle only
         self._q = np.array(q, float)
         self._M_inv = None
+        self._J_feet = None
 
     def _data(self) -> pin.Data:
         if self._q is None:
@@ -230,11 +232,17 @@ class RobotModel:
     def foot_jacobians(self) -> np.ndarray:
         """Jacobians (2, 6, 16) of the foot sites, [linear; angular] in the world-aligned frame.
 
-        They map Pinocchio's v to the foot's world-frame linear and angular velocity.
+        They map Pinocchio's v to the foot's world-frame linear and angular velocity. Computed once
+        per update (the controller's swing legs and the WBC's contact rows both read them): the
+        array is shared, read-only, and valid until the next update.
         """
-        pm, pd = self.pin_model, self._data()
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        return np.array([pin.getFrameJacobian(pm, pd, f, frame) for f in self.foot_frame_ids])
+        if self._J_feet is None:
+            pm, pd = self.pin_model, self._data()
+            frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            J = np.array([pin.getFrameJacobian(pm, pd, f, frame) for f in self.foot_frame_ids])
+            J.flags.writeable = False
+            self._J_feet = J
+        return self._J_feet
 
     def contact_jacobians(self, yaw: float, J: np.ndarray | None = None) -> np.ndarray:
         """Jacobians (2, 5, 16) mapping v to the rates dual to the 5-D foot input u_n.

@@ -10,6 +10,7 @@ between lift-off and touchdown early in the swing, when the toe is still near th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -175,12 +176,23 @@ def _quintic(s: float) -> tuple[float, float, float]:
     )
 
 
-def _segment(x0: float, x1: float, a: float, b: float, s: float, T: float, step) -> tuple[float, ...]:
-    """x(s) going from x0 at phase a to x1 at phase b with the ``step`` profile (flat outside)."""
+def _profile(a: float, b: float, s: float, T: float, step) -> tuple[float, float, float, float]:
+    """The ``step`` profile of a segment from phase a to phase b at phase s (flat outside):
+    (f, df, ddf, w) with w its duration [s]."""
     u = min(max((s - a) / (b - a), 0.0), 1.0)
     f, df, ddf = step(u)
-    w = T * (b - a)
+    return f, df, ddf, T * (b - a)
+
+
+def _on(x0: float, x1: float, profile: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Position, velocity and acceleration going from x0 to x1 along a segment's profile."""
+    f, df, ddf, w = profile
     return x0 + (x1 - x0) * f, (x1 - x0) * df / w, (x1 - x0) * ddf / w**2
+
+
+def _segment(x0: float, x1: float, a: float, b: float, s: float, T: float, step) -> tuple[float, ...]:
+    """x(s) going from x0 at phase a to x1 at phase b with the ``step`` profile (flat outside)."""
+    return _on(x0, x1, _profile(a, b, s, T, step))
 
 
 def swing_trajectory(
@@ -217,27 +229,35 @@ def swing_trajectory(
     """
     if back_m > 0.0 and vertical_fraction <= 0.0:
         raise ConfigError("a swing's back_m needs a vertical_fraction > 0")
+    # Evaluated on Python floats (the controller calls this every tick: numpy's per-element
+    # overhead was most of its 35 us); each operation is the one the array version rounded.
     s = min(max(s, 0.0), 1.0)
     T = duration_s
     step = _quintic if quintic else _cubic
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    p, v, a = np.empty(3), np.empty(3), np.empty(3)
-    # lift-off point moved back against the direction of travel
-    d = p1[:2] - p0[:2]
-    n = float(np.linalg.norm(d))
-    back = p0[:2] - (back_m / n) * d if back_m > 0.0 and n > 1e-9 else p0[:2]
+    x0, x1 = p0.tolist(), p1.tolist()
+    start = x0[:2]  # lift-off point moved back against the direction of travel
+    if back_m > 0.0:
+        d = p1[:2] - p0[:2]
+        n = math.sqrt(d.dot(d))  # np.linalg.norm's own sum and root
+        if n > 1e-9:
+            c = back_m / n
+            start = [x0[i] - c * float(d[i]) for i in range(2)]
     lo, hi = vertical_fraction, 1.0 - vertical_fraction
-    for i in range(2):
-        if back_m > 0.0 and s < lo:
-            p[i], v[i], a[i] = _segment(p0[i], back[i], 0.0, lo, s, T, step)
-        else:
-            p[i], v[i], a[i] = _segment(back[i], p1[i], lo, hi, s, T, step)
-    top = max(p0[2], p1[2], clear_z) + apex_m
-    if s < 0.5 * (rise_end + descend_start):
-        p[2], v[2], a[2] = _segment(p0[2], top, 0.0, rise_end, s, T, step)
+    # x and y move on the same segment: its profile is evaluated once for both
+    if back_m > 0.0 and s < lo:
+        prof = _profile(0.0, lo, s, T, step)
+        xy = [_on(x0[i], start[i], prof) for i in range(2)]
     else:
-        p[2], v[2], a[2] = _segment(top, p1[2], descend_start, 1.0, s, T, step)
-    return p, v, a
+        prof = _profile(lo, hi, s, T, step)
+        xy = [_on(start[i], x1[i], prof) for i in range(2)]
+    top = max(x0[2], x1[2], clear_z) + apex_m
+    if s < 0.5 * (rise_end + descend_start):
+        z = _segment(x0[2], top, 0.0, rise_end, s, T, step)
+    else:
+        z = _segment(top, x1[2], descend_start, 1.0, s, T, step)
+    out = np.array([xy[0], xy[1], z]).T  # rows: position, velocity, acceleration
+    return out[0], out[1], out[2]
 
 
 def swing_force(
