@@ -95,6 +95,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--base", default="HEAD~1", help="commit to compare the working tree with")
     p.add_argument("--runs", default="flat,optimized:3,fixed:3")
+    p.add_argument("--work-src", type=Path, default=ROOT / "src", help="tree to check (default: ./src)")
     args = p.parse_args()
     failed = False
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -106,7 +107,7 @@ def main() -> int:
             if name == "optimized" and not plan_file.exists():
                 python_in(base_src, _PLAN, seed, str(plan_file))
             dirs = []
-            for label, src in (("base", base_src), ("work", ROOT / "src")):
+            for label, src in (("base", base_src), ("work", args.work_src)):
                 d = tmp / f"{label}-{kind.replace(':', '-')}"
                 d.mkdir()
                 python_in(src, _RUN, kind, str(d), str(plan_file))

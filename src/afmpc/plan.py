@@ -202,9 +202,22 @@ class Plan:
 
         Outside [0, duration] the end knot is held (the plan ends on the goal platform at speed;
         what follows is the controller's business).
+
+        The last time's answer is kept (the tracker's body target and its foothold correction
+        both ask for the plan at the same time every tick) and handed out as fresh copies.
         """
-        x, p = self._values(np.asarray(t, float))
-        return x, p, self.contact[self._knot(np.asarray(t, float))].copy()
+        t = float(t)
+        last = self._last_interpolation
+        if last.get("t") != t:
+            x, p = self._values(np.asarray(t, float))
+            last["t"], last["value"] = t, (x, p, self.contact[self._knot(np.asarray(t, float))])
+        x, p, c = last["value"]
+        return x.copy(), p.copy(), c.copy()
+
+    @cached_property
+    def _last_interpolation(self) -> dict:
+        """{"t": time, "value": (x, p_foot, contact)} of the last :meth:`interpolate` (empty: none)."""
+        return {}
 
     def resample(self, rate_hz: float = 1000.0) -> Trajectory:
         """The references on the grid 0, 1/rate, ... up to the plan's duration (inclusive)."""
