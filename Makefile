@@ -24,7 +24,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples
 
 # The long experiments behind BENCHMARKS.md (tens of minutes on 2 cores); results in out/bench.
+# First every timing of issue 13 side by side with commit BASE (default: the previous), interleaved.
+BASE ?= HEAD~1
 bench: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/bench_speed.py --base $(BASE) --out out/bench
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/bench_controllers.py --out out/bench
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/bench_walking.py --out out/bench
 	$(BIN)/python benchmarks/bench_trajopt.py --out out/bench

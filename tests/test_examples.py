@@ -39,7 +39,7 @@ def test_public_api_is_documented_and_lazy() -> None:
 
 def test_mpc_alone_carries_the_weight() -> None:
     out = run_example("mpc_alone.py")
-    assert "status PROXQP_SOLVED" in out and len(re.findall(r"^step \d", out, flags=re.M)) == 10
+    assert "status DAQP_OPTIMAL" in out and len(re.findall(r"^step \d", out, flags=re.M)) == 10
     found = re.search(r"vertical force now ([\d.]+) N for a weight of ([\d.]+) N", out)
     total, weight = map(float, found.groups())
     assert total == pytest.approx(weight, rel=0.05)

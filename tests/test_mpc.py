@@ -19,6 +19,7 @@ which the polish step fails on these problems.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -197,12 +198,12 @@ def instances() -> list[tuple[np.ndarray, Horizon]]:
     return [_random_instance(rng, KINDS[i % 3]) for i in range(N_INSTANCES)]
 
 
-@pytest.fixture(scope="module")
-def tight(instances):
-    """(problem, solution) of each instance with ProxQP at eps_abs = 1e-9."""
+@pytest.fixture(scope="module", params=["daqp", "proxqp"])
+def tight(instances, request):
+    """(problem, solution) of each instance with each QP solver at eps_abs = 1e-9."""
     out = []
     for x0, hz in instances:
-        mpc = Mpc(TIGHT)
+        mpc = Mpc(replace(TIGHT, qp_solver=request.param))
         sol = mpc.solve(x0, hz)
         assert sol.ok, sol.status
         out.append((mpc.build(x0, hz), sol))
@@ -282,9 +283,12 @@ def test_stationary_equilibrium_forces_carry_the_weight() -> None:
     With the default R = 1e-6 the optimum is biased away from m g at the end of the horizon (the
     last inputs barely move the weighted state, so R pulls them down by up to 10 N) and, with
     varying dt, everywhere (R is per step, not per second: inputs shift from short to long steps,
-    3 N on u0). R = 1e-12 makes the exact optimum the equilibrium; measured error <= 3.7e-4 N.
+    3 N on u0). R = 1e-12 makes the exact optimum the equilibrium; measured error <= 3.7e-4 N
+    with ProxQP. DAQP, an active-set method on a factorization of H, misses it by 0.17 N on a
+    Hessian this singular (at the deployed R = 1e-6 it is the more accurate of the two,
+    ``benchmarks/bench_qp_solvers.py``), so this check of the formulation runs on ProxQP.
     """
-    cfg = MpcConfig(r_weight=1e-12, eps_abs=1e-9, max_iter=10_000)
+    cfg = MpcConfig(r_weight=1e-12, eps_abs=1e-9, max_iter=10_000, qp_solver="proxqp")
     m, g = cfg.srb.mass_kg, -cfg.srb.gravity[2]
     x0 = np.zeros(NX)
     x0[2] = 0.3
@@ -353,14 +357,17 @@ def test_warm_started_solve_equals_a_cold_one(instances) -> None:
 
 
 # ---------------------------------------------------------------------------------------- failures
-def test_first_solve_failure_raises_a_one_line_solver_error(instances) -> None:
+@pytest.mark.parametrize(
+    ("solver", "status"), [("daqp", "DAQP_ITERLIMIT"), ("proxqp", "PROXQP_MAX_ITER_REACHED")]
+)
+def test_first_solve_failure_raises_a_one_line_solver_error(instances, solver: str, status: str) -> None:
     x0, hz = instances[0]
     with pytest.raises(SolverError) as err:
-        Mpc(MpcConfig(max_iter=1)).solve(x0, hz)
+        Mpc(MpcConfig(max_iter=1, qp_solver=solver)).solve(x0, hz)
     msg = str(err.value)
     assert "\n" not in msg
-    assert "ProxQP" in msg and "MAX_ITER" in msg and "first solve" in msg
-    assert err.value.status == "PROXQP_MAX_ITER_REACHED"
+    assert f"{solver} (MPC)" in msg and status in msg and "first solve" in msg
+    assert err.value.status == status
 
 
 def _shifted(U: np.ndarray) -> np.ndarray:
@@ -409,11 +416,12 @@ def test_failure_after_a_good_solve_keeps_the_last_plan_shifted() -> None:
 def test_iteration_limit_after_a_good_solve_keeps_the_plan(instances) -> None:
     """max_iter = 10 (ProxQP's limit on its *outer* iterations: the single-support instance needs 7,
     the double-support one 19, though ``iterations`` reports the inner ones, 53 and 133): the first
-    solve succeeds, the second (a QP of another size, built afresh) hits the limit."""
+    solve succeeds, the second (a QP of another size, built afresh) hits the limit. (ProxQP's
+    iteration semantics; DAQP's limit is covered by the first-solve test above.)"""
     walk_x0, walk_hz = instances[0]
     stand_x0, stand_hz = instances[1]
     assert Mpc().solve(stand_x0, stand_hz).ok  # solvable: only the limit makes it fail below
-    mpc = Mpc(MpcConfig(max_iter=10))
+    mpc = Mpc(MpcConfig(max_iter=10, qp_solver="proxqp"))
     good = mpc.solve(walk_x0, walk_hz)
     assert good.ok
     bad = mpc.solve(stand_x0, stand_hz)

@@ -11,7 +11,9 @@ import pytest
 from afmpc.errors import ConfigError
 from afmpc.qp import EPS_INFEASIBLE, QpSettings, QpSolver
 
-SETTINGS = QpSettings(eps_abs=1e-9, max_iter=1000)
+SETTINGS = QpSettings(eps_abs=1e-9, max_iter=1000, solver="proxqp")
+DAQP = QpSettings(eps_abs=1e-9, max_iter=1000, solver="daqp")
+BOTH = pytest.mark.parametrize("settings", [SETTINGS, DAQP], ids=["proxqp", "daqp"])
 
 
 def _problem(shift: float = 0.0):
@@ -41,9 +43,35 @@ def test_solution_and_its_residuals() -> None:
     assert off.dual_residual >= 0.09
 
 
-def test_without_equality_rows() -> None:
+def test_daqp_ends_on_the_exact_optimum() -> None:
+    """An active-set method solves the KKT system of its final active set: no complementarity gap
+    (compare ProxQP's above), multipliers of the bounds with ProxQP's sign convention."""
+    sol = QpSolver(DAQP).solve("k", *_problem())
+    assert sol.found and sol.status == "DAQP_OPTIMAL" and sol.iterations >= 1
+    np.testing.assert_allclose(sol.x, [0.5, 0.5, 0.25], atol=1e-14)
+    assert max(sol.primal_residual, sol.dual_residual, sol.complementarity) <= 1e-14
+    np.testing.assert_allclose(sol.z, [0.0, 0.0, 0.0, -0.25], atol=1e-14)  # x_2 >= 0.25 holds it
+    assert sol.solve_ms > 0.0
+
+
+def test_daqp_keeps_nothing_between_solves() -> None:
+    """Its result depends on the problem alone: the same QP after another gives the same bits."""
+    solver = QpSolver(DAQP)
+    first = solver.solve("a", *_problem())
+    solver.solve("a", *_problem(0.4))
+    again = solver.solve("a", *_problem())
+    assert again.x.tobytes() == first.x.tobytes() and solver.keys == ()
+
+
+def test_daqp_iteration_limit_is_a_failure() -> None:
+    sol = QpSolver(QpSettings(eps_abs=1e-9, max_iter=1, solver="daqp")).solve("a", *_problem(0.3))
+    assert not sol.found and sol.status == "DAQP_ITERLIMIT"
+
+
+@BOTH
+def test_without_equality_rows(settings: QpSettings) -> None:
     H, g, _, _, C, lo, hi = _problem()
-    sol = QpSolver(SETTINGS).solve(3, H, g, None, None, C, lo, hi)
+    sol = QpSolver(settings).solve(3, H, g, None, None, C, lo, hi)
     assert sol.found
     np.testing.assert_allclose(sol.x, [0.8, 0.8, 0.25], atol=1e-8)  # unconstrained (1, 1) clipped
 
@@ -58,8 +86,9 @@ def test_one_warm_started_instance_per_key() -> None:
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-8)
 
 
-def test_a_new_size_under_an_old_key_starts_afresh() -> None:
-    solver = QpSolver(SETTINGS)
+@BOTH
+def test_a_new_size_under_an_old_key_starts_afresh(settings: QpSettings) -> None:
+    solver = QpSolver(settings)
     solver.solve("a", *_problem())
     H, g, A, b, C, lo, hi = _problem()
     sol = solver.solve("a", H[:2, :2], g[:2], A[:, :2], b, C[:2, :2], lo[:2], hi[:2])
@@ -77,15 +106,16 @@ def test_max_instances_drops_the_oldest() -> None:
 
 
 def test_failure_drops_the_instance() -> None:
-    solver = QpSolver(QpSettings(eps_abs=1e-12, max_iter=1))
+    solver = QpSolver(QpSettings(eps_abs=1e-12, max_iter=1, solver="proxqp"))
     sol = solver.solve("a", *_problem(0.3))
     assert not sol.found and sol.status == "PROXQP_MAX_ITER_REACHED"
     assert solver.keys == ()  # the next solve of "a" starts cold
 
 
-def test_infeasible_problem_is_not_found() -> None:
+@BOTH
+def test_infeasible_problem_is_not_found(settings: QpSettings) -> None:
     H, g, A, _, C, lo, hi = _problem()
-    sol = QpSolver(SETTINGS).solve("a", H, g, A, np.array([5.0]), C, lo, hi)  # x_0 + x_1 = 5 > 1.6
+    sol = QpSolver(settings).solve("a", H, g, A, np.array([5.0]), C, lo, hi)  # x_0 + x_1 = 5 > 1.6
     assert not sol.found
     assert sol.primal_residual > 1.0
 
@@ -96,6 +126,7 @@ def test_infeasible_problem_is_not_found() -> None:
         dict(eps_abs=0.0, max_iter=10),
         dict(eps_abs=1e-6, max_iter=0),
         dict(eps_abs=1e-6, max_iter=10, eps_infeasible=0.0),
+        dict(eps_abs=1e-6, max_iter=10, solver="qpoases"),
     ],
 )
 def test_bad_settings_raise(kwargs) -> None:

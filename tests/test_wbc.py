@@ -128,11 +128,14 @@ def test_task_acceleration_is_the_pd_law_of_eq11(robot) -> None:
     np.testing.assert_allclose(acc[3:], np.multiply(cfg.kp_ori, e_ori) - np.multiply(cfg.kd_ori, w))
 
 
-def test_solver_failure_falls_back_on_the_unrelaxed_input(robot) -> None:
+@pytest.mark.parametrize(
+    ("solver", "status"), [("daqp", "DAQP_ITERLIMIT"), ("proxqp", "PROXQP_MAX_ITER_REACHED")]
+)
+def test_solver_failure_falls_back_on_the_unrelaxed_input(robot, solver: str, status: str) -> None:
     q, v, stance, u, target, terms = random_cases(robot, heavy=True)[1]
     robot.update(q, v)
-    res = Wbc(robot, WbcConfig(max_iter=1)).solve(q, v, np.array(stance), u, target)
-    assert not res.ok and res.status == "PROXQP_MAX_ITER_REACHED"
+    res = Wbc(robot, WbcConfig(max_iter=1, qp_solver=solver)).solve(q, v, np.array(stance), u, target)
+    assert not res.ok and res.status == status
     np.testing.assert_array_equal(res.dqdd, 0.0)
     np.testing.assert_array_equal(res.u, u)
     J, idx = terms.stance_jacobian(stance)

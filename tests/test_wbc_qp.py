@@ -70,11 +70,12 @@ def test_built_qp_is_eq12_eq13_and_maps_back_to_eq14(robot) -> None:
         np.testing.assert_allclose(prob.inputs(sol.x), res.u, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("solver", ["daqp", "proxqp"])
 @pytest.mark.parametrize("heavy", [False, True])
-def test_wbc_qp_matches_osqp(robot, heavy: bool) -> None:
-    """The WBC's QP solved by ProxQP (eps_abs 1e-9) and by OSQP with a certified KKT step: the same
-    relaxation; heavy: the torque limits bind (w_du = 1e4, as in the eq. 14 test)."""
-    cfg = WbcConfig(eps_abs=1e-9, max_iter=10_000, w_du=1e4 if heavy else 0.01)
+def test_wbc_qp_matches_osqp(robot, heavy: bool, solver: str) -> None:
+    """The WBC's QP solved by each solver (eps_abs 1e-9) and by OSQP with a certified KKT step: the
+    same relaxation; heavy: the torque limits bind (w_du = 1e4, as in the eq. 14 test)."""
+    cfg = WbcConfig(eps_abs=1e-9, max_iter=10_000, w_du=1e4 if heavy else 0.01, qp_solver=solver)
     wbc = Wbc(robot, cfg)
     for q, v, stance, u, target, _ in random_cases(robot, heavy):
         robot.update(q, v)

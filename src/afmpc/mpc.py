@@ -5,8 +5,8 @@ A[i], B[i] is rebuilt from its own dt and predicted foot positions. The dynamics
 (x = S_x x_0 + S_u U), and eq. 9d (a swing foot exerts nothing) is applied by elimination: the
 decision variables are only the stance feet's inputs, 5 per stance foot and step (50 for a walking
 horizon of single supports, 100 standing). ``build`` makes the QP (tests inspect it), ``solve``
-solves it with the shared :class:`afmpc.qp.QpSolver` (ProxQP), warm-started while the number of
-variables stays the same.
+solves it with the shared :class:`afmpc.qp.QpSolver` (DAQP by default; ProxQP warm-started while
+the number of variables stays the same).
 """
 
 from __future__ import annotations
@@ -35,8 +35,9 @@ class MpcConfig:
         r_weight: diagonal of R_i on every input (N^-2, (N m)^-2).
         limits: contact limits of a stance foot.
         srb: the single rigid body the MPC predicts with.
-        eps_abs: ProxQP absolute tolerance.
-        max_iter: ProxQP iteration limit.
+        eps_abs: the QP solver's absolute tolerance.
+        max_iter: its iteration limit.
+        qp_solver: "daqp" or "proxqp" (:class:`afmpc.qp.QpSettings`).
     """
 
     horizon: int = 10
@@ -46,6 +47,7 @@ class MpcConfig:
     srb: SrbParams = field(default_factory=SrbParams)
     eps_abs: float = 1e-7
     max_iter: int = 1000
+    qp_solver: str = "daqp"
 
     def __post_init__(self) -> None:
         if not 1 <= self.horizon <= 50:
@@ -58,6 +60,13 @@ class MpcConfig:
             raise ConfigError(f"eps_abs must be > 0, got {self.eps_abs}")
         if self.max_iter < 1:
             raise ConfigError(f"max_iter must be >= 1, got {self.max_iter}")
+        _ = self.qp  # checks the solver's name now
+
+
+    @property
+    def qp(self) -> QpSettings:
+        """The QP solver's settings."""
+        return QpSettings(eps_abs=self.eps_abs, max_iter=self.max_iter, solver=self.qp_solver)
 
 
 @dataclass(frozen=True)
@@ -162,7 +171,7 @@ class Mpc:
         self._q_bar = np.tile(q_aug, self.config.horizon)
         # One QP instance, warm-started while the number of variables stays the same; a new size
         # starts cold and replaces it (max_instances=1), as the MPC always did.
-        self._solver = QpSolver(QpSettings(eps_abs=self.config.eps_abs, max_iter=self.config.max_iter), 1)
+        self._solver = QpSolver(self.config.qp, 1)
         self._last: MpcSolution | None = None
 
     def _pattern(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -254,7 +263,8 @@ class Mpc:
     def _keep_last(self, status: str, build_ms: float, solve_ms: float) -> MpcSolution:
         """The last feasible plan shifted by one step, reported as not ok (status says why)."""
         if self._last is None:
-            raise SolverError("ProxQP (MPC)", status, "first solve, no earlier plan to keep")
+            solver = f"{self.config.qp_solver} (MPC)"
+            raise SolverError(solver, status, "first solve, no earlier plan to keep")
         # Keep the last feasible plan: drop its first step, repeat its last one.
         last = self._last
         U = np.vstack([last.U[1:], last.U[-1:]])

@@ -1,10 +1,21 @@
-"""One thin wrapper around ProxQP's dense solver, shared by the MPC (eq. 8-9d) and the WBC (eq. 12-13).
+"""One thin wrapper around two dense QP solvers, shared by the MPC (eq. 8-9d) and the WBC (eq. 12-13).
 
 A problem is ``minimize 1/2 x^T H x + g^T x  s.t.  A x = b,  l <= C x <= u``. :class:`QpSolver`
-keeps one warm-started ProxQP instance per *key* the caller chooses (the WBC: stance pattern and
-size; the MPC: size), drops an instance after a failure (so the next solve starts cold rather than
-from a failed iterate), times the solve and returns a :class:`QpSolution` whose residuals are
-recomputed from the problem data, not taken from the solver's scaled internal ones.
+solves it with the solver its settings name:
+
+* ``daqp`` (the default): DAQP's dual active-set method, solved from scratch every time. It ends on
+  the exact optimum of its final active set, so its result depends only on the problem, not on
+  earlier solves. Measured on the recorded QPs of a flat and a stepping-stone walk
+  (``benchmarks/bench_qp_solvers.py``, interleaved, machine under load): MPC 0.21 ms median vs
+  ProxQP's 1.45 ms, WBC 0.031 ms vs 0.062 ms, and closer to a tight reference solve (max |x - x*|
+  median 6e-6 vs 3e-3 on the MPC, 2e-11 vs 2e-9 on the WBC). Warm-starting it from the previous
+  active set saved nothing there.
+* ``proxqp``: ProxQP's dense solver, one warm-started instance per *key* the caller chooses (the
+  WBC: stance pattern and size; the MPC: size); an instance is dropped after a failure (so the next
+  solve starts cold rather than from a failed iterate).
+
+Either way the solve is timed and the :class:`QpSolution`'s residuals are recomputed from the
+problem data, not taken from the solver's scaled internal ones.
 """
 
 from __future__ import annotations
@@ -13,6 +24,7 @@ import time
 from collections.abc import Hashable
 from dataclasses import dataclass
 
+import daqp
 import numpy as np
 import proxsuite
 
@@ -24,6 +36,13 @@ _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 #: posed but badly conditioned (the MPC's input weight R = 1e-6), as primal infeasible after a few
 #: iterations; 1e-9 lets it converge on them.
 EPS_INFEASIBLE = 1e-9
+SOLVERS = ("daqp", "proxqp")
+#: DAQP's sense flags: an equality row, and its exit flags by name.
+_DAQP_EQUALITY = 5
+_DAQP_STATUS = {
+    1: "DAQP_OPTIMAL", 2: "DAQP_SOFT_OPTIMAL", -1: "DAQP_INFEASIBLE", -2: "DAQP_CYCLING",
+    -3: "DAQP_UNBOUNDED", -4: "DAQP_ITERLIMIT", -5: "DAQP_NONCONVEX", -6: "DAQP_OVERDETERMINED_INITIAL",
+}
 
 
 @dataclass(frozen=True)
@@ -36,11 +55,15 @@ class QpSettings:
             on the problem's scale.
         max_iter: iteration limit (a real-time loop cannot wait for a hard problem).
         eps_infeasible: primal and dual infeasibility thresholds (see :data:`EPS_INFEASIBLE`).
+        solver: "daqp" or "proxqp" (see the module's docstring). DAQP reads ``eps_abs`` as its
+            primal tolerance (a row counts as violated beyond it) and ``max_iter`` as its limit on
+            active-set changes; ``eps_infeasible`` is ProxQP's alone.
     """
 
     eps_abs: float
     max_iter: int
     eps_infeasible: float = EPS_INFEASIBLE
+    solver: str = "daqp"
 
     def __post_init__(self) -> None:
         if not self.eps_abs > 0.0:
@@ -49,6 +72,8 @@ class QpSettings:
             raise ConfigError(f"max_iter must be >= 1, got {self.max_iter}")
         if not self.eps_infeasible > 0.0:
             raise ConfigError(f"eps_infeasible must be > 0, got {self.eps_infeasible}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"QP solver must be one of {SOLVERS}, got {self.solver!r}")
 
 
 # The per-solve containers are plain slotted dataclasses: a frozen one costs ~3 us to create, which
@@ -121,10 +146,10 @@ class QpSolution:
 
 
 class QpSolver:
-    """Warm-started ProxQP dense instances, one per caller-chosen key.
+    """The settings' solver; with ProxQP, warm-started dense instances, one per caller-chosen key.
 
     ``max_instances``: how many keys to keep; when a new key would exceed it the oldest instance is
-    dropped (None: keep every key).
+    dropped (None: keep every key). DAQP keeps nothing between solves.
     """
 
     def __init__(self, settings: QpSettings, max_instances: int | None = None) -> None:
@@ -177,6 +202,8 @@ class QpSolver:
         ``same_cost``: H and g equal those of the key's previous solve (the WBC's relaxation cost
         is fixed per stance pattern), so a warm-started update does not re-send them to the solver.
         """
+        if self.settings.solver == "daqp":
+            return self._solve_daqp(H, g, A, b, C, lo, hi)
         t0 = time.perf_counter()
         dims = (H.shape[0], 0 if A is None else A.shape[0], C.shape[0])
         entry = self._qps.get(key)
@@ -204,6 +231,44 @@ class QpSolver:
             found=found,
             status=info.status.name,
             iterations=int(info.iter),
+            solve_ms=solve_ms,
+            data=QpData(H, g, A, b, C, lo, hi),
+        )
+
+    def _solve_daqp(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> QpSolution:
+        """One cold DAQP solve, the equality rows stacked above the inequalities."""
+        t0 = time.perf_counter()
+        n_eq = 0 if A is None else A.shape[0]
+        if n_eq:
+            rows, upper, lower = np.vstack([A, C]), np.concatenate([b, hi]), np.concatenate([b, lo])
+        else:
+            rows, upper, lower = C, hi, lo
+        # DAQP reads the arrays' buffers as C-ordered: a strided view (H[:2, :2]) would be misread
+        H, g, rows, upper, lower = (np.ascontiguousarray(a, float) for a in (H, g, rows, upper, lower))
+        sense = np.zeros(rows.shape[0], dtype=np.int32)
+        sense[:n_eq] = _DAQP_EQUALITY
+        x, _, flag, info = daqp.solve(
+            H, g, rows, upper, lower, sense,
+            primal_tol=self.settings.eps_abs, iter_limit=self.settings.max_iter,
+        )
+        solve_ms = 1e3 * (time.perf_counter() - t0)
+        lam = np.asarray(info["lam"])
+        return QpSolution(
+            x=np.asarray(x),
+            y=lam[:n_eq],
+            z=lam[n_eq:],
+            found=flag == 1,
+            status=_DAQP_STATUS.get(flag, f"DAQP_EXITFLAG_{flag}"),
+            iterations=int(info["iterations"]),
             solve_ms=solve_ms,
             data=QpData(H, g, A, b, C, lo, hi),
         )

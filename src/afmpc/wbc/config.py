@@ -23,7 +23,9 @@ class WbcConfig:
         w_du: diagonal of K on the force relaxation du (per N^2 / (N m)^2).
         damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
         limits: contact limits the relaxed input u + du must respect (eq. 13b).
-        eps_abs: ProxQP absolute tolerance; max_iter: its iteration limit (a 1 kHz loop cannot wait).
+        eps_abs: the QP solver's absolute tolerance; max_iter: its iteration limit (a 1 kHz loop
+            cannot wait).
+        qp_solver: "daqp" or "proxqp" (:class:`afmpc.qp.QpSettings`).
         kd_foot_pitch: damping of a stance foot's pitch rate [1/s]: its contact task asks for the
             angular acceleration -kd * omega_pitch instead of 0. A line foot that lands rotating on a
             stone 4-10 cm long touches it at one edge; with a zero-acceleration contact task nothing
@@ -44,6 +46,7 @@ class WbcConfig:
     eps_abs: float = 1e-6
     max_iter: int = 200
     kd_foot_pitch: float = 100.0
+    qp_solver: str = "daqp"
 
     def __post_init__(self) -> None:
         for name in ("kp_pos", "kd_pos", "kp_ori", "kd_ori"):
@@ -60,7 +63,7 @@ class WbcConfig:
     @property
     def qp(self) -> QpSettings:
         """The QP solver's settings."""
-        return QpSettings(eps_abs=self.eps_abs, max_iter=self.max_iter)
+        return QpSettings(eps_abs=self.eps_abs, max_iter=self.max_iter, solver=self.qp_solver)
 
 
 @dataclass
