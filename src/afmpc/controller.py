@@ -350,7 +350,9 @@ class LocomotionController:
         wbc_ok = True
         if cfg.controller == "mpc+wbc":
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
-            swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
+            swing_acc = None
+            if cfg.swing_feedforward:  # built only when used (every tick otherwise)
+                swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
             default = cfg.mpc.limits.cop_interval()
             cop = np.array(
                 [
@@ -359,7 +361,7 @@ class LocomotionController:
                 ]
             )
             res = self.wbc.solve(
-                q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None, cop
+                q, v, stance, u_mpc, target, swing_acc, cop
             )
             tau[:] = res.tau  # eq. 14: the stance legs; the swing rows are the swing legs' inverse dynamics
             u_applied = res.u

@@ -51,9 +51,19 @@ def moment_index(foot: int) -> slice:
     return slice(6 + 2 * foot, 8 + 2 * foot)
 
 
+def _input_index(foot: int) -> np.ndarray:
+    index = np.r_[3 * foot : 3 * foot + 3, 6 + 2 * foot : 8 + 2 * foot]
+    index.flags.writeable = False  # shared by every caller
+    return index
+
+
+# built once: the controller asks every tick, and np.r_ costs ~10 us
+_FOOT_INPUT_INDEX = (_input_index(0), _input_index(1))
+
+
 def foot_input_index(foot: int) -> np.ndarray:
-    """Indices into u of foot ``foot``'s 5-D input [F (3), M_y, M_z]."""
-    return np.r_[3 * foot : 3 * foot + 3, 6 + 2 * foot : 8 + 2 * foot]
+    """Indices into u of foot ``foot``'s 5-D input [F (3), M_y, M_z] (a shared read-only array)."""
+    return _FOOT_INPUT_INDEX[foot]
 
 
 @dataclass(frozen=True)

@@ -209,8 +209,10 @@ class Plan:
         t = float(t)
         last = self._last_interpolation
         if last.get("t") != t:
-            x, p = self._values(np.asarray(t, float))
-            last["t"], last["value"] = t, (x, p, self.contact[self._knot(np.asarray(t, float))])
+            # _values and _knot for one time, with Python's min/max for numpy's clip (~5 us each)
+            y = self._spline(min(max(t, self.t[0]), self.t[-1]))
+            knot = min(max(int(np.searchsorted(self.t, t, side="right")) - 1, 0), self.n_intervals)
+            last["t"], last["value"] = t, (y[:12], y[12:].reshape(2, 3), self.contact[knot])
         x, p, c = last["value"]
         return x.copy(), p.copy(), c.copy()
 

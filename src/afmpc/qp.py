@@ -249,7 +249,7 @@ class QpSolver:
         t0 = time.perf_counter()
         n_eq = 0 if A is None else A.shape[0]
         if n_eq:
-            rows, upper, lower = np.vstack([A, C]), np.concatenate([b, hi]), np.concatenate([b, lo])
+            rows, upper, lower = np.concatenate([A, C]), np.concatenate([b, hi]), np.concatenate([b, lo])
         else:
             rows, upper, lower = C, hi, lo
         # DAQP reads the arrays' buffers as C-ordered: a strided view (H[:2, :2]) would be misread

@@ -121,4 +121,4 @@ class TorqueLimit(Limit):
 
 def floating_base_equality(s: TickState, t: StanceTerms) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 13a: the floating-base rows of eq. 14 vanish, M_b dqdd - J_c,b^T du = -rhs_b (A, b)."""
-    return np.hstack([s.M[:N_BASE], -t.Jc[:, :N_BASE].T]), -t.rhs[:N_BASE]
+    return np.concatenate([s.M[:N_BASE], -t.Jc[:, :N_BASE].T], axis=1), -t.rhs[:N_BASE]

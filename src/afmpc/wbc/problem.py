@@ -16,6 +16,9 @@ from scipy.linalg.lapack import dposv as _posv
 from afmpc.wbc.limits import Limit, StanceTerms, floating_base_equality
 from afmpc.wbc.tasks import N_BASE, NV, Task, TickState
 
+_EYE = np.eye(NV)  # the first level's null space starts from it: built once, shared read-only
+_EYE.flags.writeable = False
+
 
 def dc_pinv(J: np.ndarray, M_inv: np.ndarray, damping: float) -> np.ndarray:
     """Dynamically consistent pseudo-inverse M^-1 J^T (J M^-1 J^T)^-1 (damped)."""
@@ -55,7 +58,7 @@ def prioritized_acceleration(levels: Sequence[Sequence[Task]], s: TickState, dam
         J_bar = dc_pinv(JN, s.M_inv, damping)
         qdd = J_bar @ a if k == 0 else qdd + J_bar @ (a - J @ qdd)  # the same for qdd = 0
         if k + 1 < len(stacked):  # the last level's null space is not needed
-            N = (np.eye(NV) if N is None else N) - J_bar @ JN
+            N = (_EYE if N is None else N) - J_bar @ JN
     return qdd
 
 

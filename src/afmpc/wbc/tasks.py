@@ -182,8 +182,11 @@ class SwingFootTask(FootTask):
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """3-vector cross product (numpy's general one costs more than the whole product here)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    """3-vector cross product (numpy's general one costs more than the whole product here), on
+    Python floats (indexing numpy arrays element by element costs more than the arithmetic)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _pd(kp: np.ndarray, kd: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.ndarray:
