@@ -395,7 +395,7 @@ class LocomotionController:
             if cfg.swing.hip_yaw_torque_max_nm is not None:
                 # the trunk takes it back in yaw, which a line foot on a stone cannot resist
                 lim = cfg.swing.hip_yaw_torque_max_nm
-                tau_sw[HIP_YAW] = np.clip(tau_sw[HIP_YAW], -lim, lim)
+                tau_sw[HIP_YAW] = min(max(tau_sw[HIP_YAW], -lim), lim)  # np.clip's value, 4x cheaper
             tau[joints] = tau_sw
         tau = np.clip(tau, -robot.tau_max, robot.tau_max)
         info = ControlInfo(

@@ -9,6 +9,7 @@ is re-solved at every sampling instant, so its frequency is 1/dt_l: 20 to 50 Hz 
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -96,6 +97,7 @@ class GaitSchedule:
         self.sample_dt = np.array(dts)
         self.sample_step = np.array(owner)
         self.sample_t = np.concatenate([[0.0], np.cumsum(self.sample_dt)])
+        self._sample_t_list = self.sample_t.tolist()  # for bisect: np.searchsorted on one float costs more
         self.step_t = np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.steps])])
         # A control tick asks for the phase of the same time 3-5 times (controller, reference,
         # log) and for the same samples every tick: both are pure functions of this immutable
@@ -151,7 +153,7 @@ class GaitSchedule:
 
     def sample_at(self, t: float) -> int:
         """Index of the sampling interval containing time t (beyond the end: virtual samples)."""
-        i = int(np.searchsorted(self.sample_t, t + 1e-12, side="right")) - 1
+        i = bisect.bisect_right(self._sample_t_list, t + 1e-12) - 1  # np.searchsorted(side="right")
         if i < len(self.sample_dt):
             return max(i, 0)
         extra = (t - self.sample_t[-1]) / self.steps[-1].dt_s

@@ -253,7 +253,9 @@ class QpSolver:
         else:
             rows, upper, lower = C, hi, lo
         # DAQP reads the arrays' buffers as C-ordered: a strided view (H[:2, :2]) would be misread
-        H, g, rows, upper, lower = (np.ascontiguousarray(a, float) for a in (H, g, rows, upper, lower))
+        contiguous = np.ascontiguousarray
+        H, g, rows = contiguous(H, float), contiguous(g, float), contiguous(rows, float)
+        upper, lower = contiguous(upper, float), contiguous(lower, float)
         sense = np.zeros(rows.shape[0], dtype=np.int32)
         sense[:n_eq] = _DAQP_EQUALITY
         x, _, flag, info = daqp.solve(
