@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pinocchio as pin
 
 from afmpc.dynamics import foot_input_index
 from afmpc.model import N_LEG, RobotModel
@@ -53,10 +54,14 @@ __all__ = [
 ]
 
 
+_NO_COP = np.zeros((2, 2))  # the kernel's cop argument when there is none
+
+
 class _Pattern:
     """What only depends on which feet are in stance (cached per pattern)."""
 
     def __init__(self, stance: tuple[int, ...], cfg: WbcConfig) -> None:
+        self.feet = np.array(stance, dtype=np.int64)
         self.u_idx = np.array([i for n in stance for i in foot_input_index(n)], dtype=int)
         self.joints = np.array([N_BASE + N_LEG * n + k for n in stance for k in range(N_LEG)], dtype=int)
         w = np.concatenate(
@@ -123,13 +128,47 @@ class Wbc:
         self, q: np.ndarray, v: np.ndarray, contact: np.ndarray, u: np.ndarray, target: BodyTarget,
         swing_acc: dict[int, np.ndarray] | None = None, cop: np.ndarray | None = None
     ) -> WbcProblem:
-        """The tick's QP (no solving), on a model updated for (q, v); arguments as :meth:`solve`."""
+        """The tick's QP (no solving), on a model updated for (q, v); arguments as :meth:`solve`.
+
+        With ``WbcConfig.compiled`` and no swing feedforward the compiled kernel builds it
+        (:mod:`afmpc.wbc.compiled`); otherwise, or should its Cholesky factor fail, the NumPy
+        reference below."""
         s = TickState.of(self.robot, q, v)
         stance = tuple(n for n in range(2) if contact[n])
         pattern = self._pattern(stance)
+        if self.config.compiled and not swing_acc:
+            prob = self._build_compiled(s, stance, pattern, u, target, cop)
+            if prob is not None:
+                return prob
         qdd_cmd = prioritized_acceleration(self.tasks(stance, target, swing_acc), s, self.config.damping)
         terms = StanceTerms.of(s, stance, pattern.u_idx, pattern.joints, u, qdd_cmd, cop)
         return build_qp(s, terms, pattern.H, self.limits, qdd_cmd)
+
+    def _build_compiled(
+        self, s: TickState, stance: tuple[int, ...], pattern: _Pattern, u: np.ndarray, target: BodyTarget,
+        cop: np.ndarray | None,
+    ) -> WbcProblem | None:
+        """:meth:`build` by the compiled kernel (None: its Cholesky factor failed)."""
+        from afmpc.wbc import compiled  # numba loads with the first compiled build
+
+        contact_limit = self.limits[0]
+        e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ s.R.T)  # as BodyOrientationTask's
+        has_cop = cop is not None and bool(stance)
+        ok, qdd, Jst, u_st, _, rhs, A, b, C, lo, hi = compiled.build(
+            s.M, s.M_inv, s.h, s.R, s.p, s.v, s.Jc, pattern.feet, u,
+            np.asarray(target.p, float), np.asarray(target.v, float), np.asarray(target.a, float), e_ori,
+            np.asarray(target.omega, float), self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori,
+            float(self.config.kd_foot_pitch), float(self.config.damping), contact_limit._rows,
+            contact_limit._lo, contact_limit._hi, cop if has_cop else _NO_COP, has_cop, self.robot.tau_max,
+        )
+        if not ok:
+            return None
+        n = NV + pattern.u_idx.size
+        terms = StanceTerms(stance, pattern.u_idx, pattern.joints, Jst, u, u_st, rhs, cop, n)
+        key = (stance, (n, N_BASE, C.shape[0]))
+        return WbcProblem(
+            pattern.H, np.zeros(n), A, b, C, lo, hi, key=key, qdd_cmd=qdd, terms=terms, M=s.M.copy()
+        )
 
     def solve(
         self, q: np.ndarray, v: np.ndarray, contact: np.ndarray, u: np.ndarray, target: BodyTarget,

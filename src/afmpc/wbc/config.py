@@ -26,6 +26,8 @@ class WbcConfig:
         eps_abs: the QP solver's absolute tolerance; max_iter: its iteration limit (a 1 kHz loop
             cannot wait).
         qp_solver: "daqp" or "proxqp" (:class:`afmpc.qp.QpSettings`).
+        compiled: build the QP with the numba kernel of :mod:`afmpc.wbc.compiled` (the same
+            mathematics as the NumPy reference, to rounding) when there is no swing feedforward.
         kd_foot_pitch: damping of a stance foot's pitch rate [1/s]: its contact task asks for the
             angular acceleration -kd * omega_pitch instead of 0. A line foot that lands rotating on a
             stone 4-10 cm long touches it at one edge; with a zero-acceleration contact task nothing
@@ -47,6 +49,7 @@ class WbcConfig:
     max_iter: int = 200
     kd_foot_pitch: float = 100.0
     qp_solver: str = "daqp"
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         for name in ("kp_pos", "kd_pos", "kp_ori", "kd_ori"):
