@@ -89,6 +89,10 @@ class Wbc:
         # limit (b6a2372).
         self._solver = QpSolver(cfg.qp)
         self._patterns: dict[tuple[int, ...], _Pattern] = {}
+        if cfg.compiled:  # numba and the kernel load now, not in the first control tick
+            from afmpc.wbc import compiled
+
+            compiled.warm_up()
 
     def tasks(
         self,
@@ -149,17 +153,20 @@ class Wbc:
         cop: np.ndarray | None,
     ) -> WbcProblem | None:
         """:meth:`build` by the compiled kernel (None: its Cholesky factor failed)."""
-        from afmpc.wbc import compiled  # numba loads with the first compiled build
+        from afmpc.wbc import compiled  # loaded by __init__
 
         contact_limit = self.limits[0]
         e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ s.R.T)  # as BodyOrientationTask's
         has_cop = cop is not None and bool(stance)
+        # C-ordered arrays throughout (Pinocchio's M and R are column-major): the types warm_up
+        # compiled for, so no tick waits for another specialization
+        c = np.ascontiguousarray
         ok, qdd, Jst, u_st, _, rhs, A, b, C, lo, hi = compiled.build(
-            s.M, s.M_inv, s.h, s.R, s.p, s.v, s.Jc, pattern.feet, u,
-            np.asarray(target.p, float), np.asarray(target.v, float), np.asarray(target.a, float), e_ori,
-            np.asarray(target.omega, float), self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori,
-            float(self.config.kd_foot_pitch), float(self.config.damping), contact_limit._rows,
-            contact_limit._lo, contact_limit._hi, cop if has_cop else _NO_COP, has_cop, self.robot.tau_max,
+            c(s.M), c(s.M_inv), c(s.h), c(s.R), c(s.p), c(s.v), c(s.Jc), pattern.feet, c(u, float),
+            c(target.p, float), c(target.v, float), c(target.a, float), e_ori, c(target.omega, float),
+            self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori, float(self.config.kd_foot_pitch),
+            float(self.config.damping), contact_limit._rows, contact_limit._lo, contact_limit._hi,
+            c(cop, float) if has_cop else _NO_COP, has_cop, self.robot.tau_max,
         )
         if not ok:
             return None

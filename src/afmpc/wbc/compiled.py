@@ -174,3 +174,16 @@ def build(M, M_inv, h, R, p, v, Jc, feet, u, p_ref, v_ref, a_ref, e_ori, omega_r
         lo[i] = -tau_max[q - N_BASE] - rhs[q]
         hi[i] = tau_max[q - N_BASE] - rhs[q]
     return ok, qdd, Jst, u_st, joints, rhs, A, b, C, lo, hi
+
+
+def warm_up() -> None:
+    """Load the compiled kernel (from numba's cache, or compile it) for the argument types the WBC
+    passes, so that the first control tick does not wait for it (~0.2 s from the cache, ~10 s to
+    compile)."""
+    z3, z16 = np.zeros(3), np.zeros(16)
+    build(
+        np.eye(NV), np.eye(NV), z16, np.eye(3), z3, z16, np.zeros((2, N_INPUT, NV)), np.zeros(1, np.int64),
+        np.zeros(10), z3, z3, z3, z3, z3, z3, z3, z3, z3, 0.0, 1e-8, np.zeros((N_ROWS, N_INPUT)),
+        np.zeros(N_ROWS), np.zeros(N_ROWS), np.zeros((2, 2)), False, np.ones(10),
+    )
+
