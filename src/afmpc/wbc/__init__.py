@@ -83,7 +83,8 @@ class Wbc:
         cfg = self.config
         self._kp_pos, self._kd_pos = np.array(cfg.kp_pos), np.array(cfg.kd_pos)
         self._kp_ori, self._kd_ori = np.array(cfg.kp_ori), np.array(cfg.kd_ori)
-        self.limits: tuple[Limit, ...] = (ContactForceLimit(cfg.limits), TorqueLimit(robot.tau_max))
+        self._contact_limit = ContactForceLimit(cfg.limits)  # its rows also feed the compiled build
+        self.limits: tuple[Limit, ...] = (self._contact_limit, TorqueLimit(robot.tau_max))
         # One warm-started QP per stance pattern and size: left and right single support have the
         # same size, and warm-starting one from the other's solution made ProxQP hit its iteration
         # limit (b6a2372).
@@ -155,7 +156,7 @@ class Wbc:
         """:meth:`build` by the compiled kernel (None: its Cholesky factor failed)."""
         from afmpc.wbc import compiled  # loaded by __init__
 
-        contact_limit = self.limits[0]
+        rows, rows_lo, rows_hi = self._contact_limit.foot_block
         e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ s.R.T)  # as BodyOrientationTask's
         has_cop = cop is not None and bool(stance)
         # C-ordered arrays throughout (Pinocchio's M and R are column-major): the types warm_up
@@ -165,7 +166,7 @@ class Wbc:
             c(s.M), c(s.M_inv), c(s.h), c(s.R), c(s.p), c(s.v), c(s.Jc), pattern.feet, c(u, float),
             c(target.p, float), c(target.v, float), c(target.a, float), e_ori, c(target.omega, float),
             self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori, float(self.config.kd_foot_pitch),
-            float(self.config.damping), contact_limit._rows, contact_limit._lo, contact_limit._hi,
+            float(self.config.damping), rows, rows_lo, rows_hi,
             c(cop, float) if has_cop else _NO_COP, has_cop, self.robot.tau_max,
         )
         if not ok:

@@ -80,6 +80,11 @@ class ContactForceLimit(Limit):
         self._lo, self._hi = limits.bounds()
         self._stacked: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
+    @property
+    def foot_block(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One foot's rows (9, 5) and bounds (9,), (9,) (:meth:`ContactLimits.rows`, ``bounds``)."""
+        return self._rows, self._lo, self._hi
+
     def _stack(self, n_feet: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Block-diagonal rows and bounds of ``n_feet`` feet (cached: one per stance count)."""
         out = self._stacked.get(n_feet)
