@@ -355,7 +355,9 @@ class LocomotionController:
         wbc_ok = True
         if cfg.controller == "mpc+wbc":
             # The swing feet's planned accelerations (foot kept level: no angular acceleration).
-            swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
+            swing_acc = None
+            if cfg.swing_feedforward:  # built only when used (every tick otherwise)
+                swing_acc = {f: np.concatenate([ref[2], np.zeros(2)]) for f, ref in swing.items()}
             default = cfg.mpc.limits.cop_interval()
             cop = np.array(
                 [
@@ -364,7 +366,7 @@ class LocomotionController:
                 ]
             )
             res = self.wbc.solve(
-                q, v, stance, u_mpc, target, swing_acc if cfg.swing_feedforward else None, cop
+                q, v, stance, u_mpc, target, swing_acc, cop
             )
             tau[:] = res.tau  # eq. 14: the stance legs; the swing rows are the swing legs' inverse dynamics
             u_applied = res.u
@@ -398,7 +400,7 @@ class LocomotionController:
             if cfg.swing.hip_yaw_torque_max_nm is not None:
                 # the trunk takes it back in yaw, which a line foot on a stone cannot resist
                 lim = cfg.swing.hip_yaw_torque_max_nm
-                tau_sw[HIP_YAW] = np.clip(tau_sw[HIP_YAW], -lim, lim)
+                tau_sw[HIP_YAW] = min(max(tau_sw[HIP_YAW], -lim), lim)  # np.clip's value, 4x cheaper
             tau[joints] = tau_sw
         tau = np.clip(tau, -robot.tau_max, robot.tau_max)
         info = ControlInfo(

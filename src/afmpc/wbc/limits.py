@@ -80,6 +80,11 @@ class ContactForceLimit(Limit):
         self._lo, self._hi = limits.bounds()
         self._stacked: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
+    @property
+    def foot_block(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One foot's rows (9, 5) and bounds (9,), (9,) (:meth:`ContactLimits.rows`, ``bounds``)."""
+        return self._rows, self._lo, self._hi
+
     def _stack(self, n_feet: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Block-diagonal rows and bounds of ``n_feet`` feet (cached: one per stance count)."""
         out = self._stacked.get(n_feet)
@@ -121,4 +126,4 @@ class TorqueLimit(Limit):
 
 def floating_base_equality(s: TickState, t: StanceTerms) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 13a: the floating-base rows of eq. 14 vanish, M_b dqdd - J_c,b^T du = -rhs_b (A, b)."""
-    return np.hstack([s.M[:N_BASE], -t.Jc[:, :N_BASE].T]), -t.rhs[:N_BASE]
+    return np.concatenate([s.M[:N_BASE], -t.Jc[:, :N_BASE].T], axis=1), -t.rhs[:N_BASE]
