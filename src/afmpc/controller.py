@@ -18,43 +18,15 @@ from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
+from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
 from afmpc.swing import SwingConfig, swing_force, swing_trajectory, vertical_fraction_for
 from afmpc.types import BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
+__all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepTiming"]
+
 CONTROLLERS = ("mpc", "mpc+wbc")
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-
-
-@dataclass(frozen=True)
-class StepTiming:
-    """Online step timing: the touchdown moves so the CoM meets the next foothold as planned.
-
-    On stepping stones the footholds cannot move (a few cm of stone) and a line foot's centre of
-    pressure has only +-2 cm on a stone, so a robot a few cm behind its time-indexed plan lands its
-    foot too far ahead of its CoM, brakes, and falls further behind (measured: the lag grew from
-    3 cm to 25 cm over 4 stones and the speed from 1.4 to 0.4 m/s). The remaining part of the step
-    is instead sized, once per MPC sample, with the linear inverted pendulum about the stance foot's
-    centre of pressure c: its divergent component xi = x + v/omega grows as
-    c + (xi - c) exp(omega t), so the touchdown comes when xi reaches the next foothold plus the
-    plan's offset of xi from it at that touchdown. The plan's reference is then followed by step phase.
-
-    Attributes:
-        enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
-        max_lengthen: largest lengthening of a step, as a fraction of the planned duration.
-        max_shorten: largest shortening of a step, as a fraction of the planned duration. Smaller:
-            a swing cut short lands late (the foot hovered while the next step began and the gait
-            lost its order with the footholds on 16/16 courses with swing kd 30).
-        freeze_phase: no resizing after this phase of the step, so the swing can land where and
-            when its trajectory says.
-        min_remaining_s: a step never ends sooner than this from now [s].
-    """
-
-    enabled: bool = True
-    max_lengthen: float = 0.3
-    max_shorten: float = 0.15
-    freeze_phase: float = 0.6
-    min_remaining_s: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -96,6 +68,7 @@ class ControllerConfig:
     touchdown_phase: float = 0.4
     mpc_whole_com: bool = True
     step_timing: StepTiming = field(default_factory=StepTiming)
+    liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -161,16 +134,16 @@ class LocomotionController:
         out = np.empty((k, 2, 3))
         phase_now = self.schedule.phase_at(state.t)
         for n in range(k):
-            sample = self.schedule.sample(i0 + n)
-            j = sample.step_index
+            j = self.schedule.sample(i0 + n).step_index
             for foot in range(2):
-                if contact[n, foot] and (j == phase_now.step_index or sample.step.contact == (True, True)):
-                    out[n, foot] = p_feet_now[foot]
-                elif contact[n, foot]:
-                    # Lands at the end of the previous step's swing.
-                    out[n, foot] = self.reference.foothold(j - 1, foot, state, self.schedule)
+                # a stance foot lands at the end of its last swing from now on (none: it is down)
+                landing = None
+                if contact[n, foot]:
+                    landing = self.schedule.last_swing_step(j, foot, phase_now.step_index)
+                if landing is None:
+                    out[n, foot] = p_feet_now[foot]  # down now (or swinging: no input)
                 else:
-                    out[n, foot] = p_feet_now[foot]  # unused: a swing foot has no input
+                    out[n, foot] = self.reference.foothold(landing, foot, state, self.schedule)
         return out
 
     def _horizon_cop(self, i0: int, contact: np.ndarray, p_feet: np.ndarray) -> np.ndarray | None:
@@ -186,7 +159,7 @@ class LocomotionController:
             for foot in range(2):
                 cop = None
                 if contact[n, foot]:
-                    cop = self.reference.stance_cop(j, foot, float(p_feet[n, foot, 0]))
+                    cop = self.reference.stance_cop(j, foot, float(p_feet[n, foot, 0]), self.schedule)
                 narrowed |= cop is not None
                 out[n, foot] = default if cop is None else cop
         return out if narrowed else None
@@ -204,6 +177,55 @@ class LocomotionController:
         x0[9:12] = vcom
         return x0, self._com_offset0
 
+    def _pendulum(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, float, float] | None:
+        """Along x in single-support step j: (omega, xi - c, p_next + d_plan - c) of the pendulum
+        about the stance foot's centre of pressure c (see :class:`StepTiming`); None without a plan."""
+        swing = self.schedule.step_at(j).swing_foot
+        stance = 1 - swing
+        x0, _ = self._mpc_state(state)
+        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
+        omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
+        d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
+        if d_plan is None:
+            return None
+        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
+        c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
+        target = self.reference.foothold(j, swing, state, self.schedule)[0]
+        return float(omega), float(x0[3] + x0[9] / omega - c), float(target + d_plan - c)
+
+    def _longest_step(self, j: int, lengthen: float) -> float:
+        """Step j's planned duration lengthened by the share ``lengthen``, within the dt bounds [s]."""
+        n = self.schedule.steps[j].n_samples
+        return float(min(self._planned_duration[j] * (1.0 + lengthen), n * DT_MAX_S))
+
+    def _hold_liftoff(self, state: RobotState, phase, p_feet: np.ndarray):
+        """At the first sample of a single-support step, keep (or go on keeping) the old stance
+        foot down while the coming step cannot carry the CoM on (:class:`LiftoffHold`)."""
+        cfg = self.config.liftoff_hold
+        j, step = phase.step_index, phase.step
+        if not cfg.enabled or step.swing_foot is None or not 0 < j < len(self.schedule.steps):
+            return phase
+        if state.t - phase.t_step_start_s >= step.dt_s - 1e-9:  # not its first sample
+            return phase
+        stance = 1 - step.swing_foot
+        prev = self.schedule.steps[j - 1]
+        held = prev.hold
+        if not (held or prev.swing_foot == stance) or not state.contact.all():
+            return phase  # after a settle phase, or a foot in the air: the clock decides
+        if held and prev.duration_s + prev.dt_s > cfg.max_s + 1e-9:
+            return phase
+        pend = self._pendulum(state, j, p_feet)
+        if pend is None:
+            return phase
+        omega, gap, reach = pend
+        t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen)
+        if can_lift_off(gap, reach, omega, t_max):
+            return phase
+        self.set_schedule(self.schedule.with_double_support(j - 1 if held else j, step.dt_s))
+        if not held:
+            self._planned_duration.insert(j, 0.0)
+        return self.schedule.phase_at(state.t)
+
     def _adapt_timing(self, state: RobotState, phase, p_feet: np.ndarray):
         """Resize the current step (see :class:`StepTiming`); returns the (new) gait phase."""
         cfg = self.config.step_timing
@@ -212,19 +234,10 @@ class LocomotionController:
             return phase
         if j >= len(self.schedule.steps) or phase.phase > cfg.freeze_phase:
             return phase
-        swing = step.swing_foot
-        stance = 1 - swing
-        x0, _ = self._mpc_state(state)
-        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
-        omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
-        d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
-        if d_plan is None:
+        pend = self._pendulum(state, j, p_feet)
+        if pend is None:
             return phase
-        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]))
-        c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
-        target = self.reference.foothold(j, swing, state, self.schedule)[0]
-        num = target + d_plan - c
-        den = x0[3] + x0[9] / omega - c
+        omega, den, num = pend
         planned = self._planned_duration[j]
         elapsed = state.t - phase.t_step_start_s
         if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
@@ -286,7 +299,10 @@ class LocomotionController:
             # It keeps the target its swing ended at: the foothold correction follows the body,
             # which is past the plan after the planned touchdown, and would slide the foot along.
             late = bool(scheduled[foot])
-            landing_step = phase.step_index - 1 if late else phase.step_index
+            landing_step = phase.step_index
+            if late:  # the swing it is late from: the last before this step (a hold may be between)
+                landing_step = self.schedule.last_swing_step(phase.step_index, foot, 0)
+                landing_step = phase.step_index - 1 if landing_step is None else landing_step
             land = (landing_step, foot)
             if late and land in self._landing:
                 p1 = self._landing[land]
@@ -324,6 +340,7 @@ class LocomotionController:
         solved = False
         mpc_ms = 0.0
         if phase.sample_index != self._sample:
+            phase = self._hold_liftoff(state, phase, p_feet)
             phase = self._adapt_timing(state, phase, p_feet)
             self._sample = phase.sample_index
             self._solve_mpc(state, p_feet, phase.sample_index)
@@ -354,7 +371,8 @@ class LocomotionController:
             default = cfg.mpc.limits.cop_interval()
             cop = np.array(
                 [
-                    self.reference.stance_cop(phase.step_index, f, float(p_feet[f, 0])) or default
+                    self.reference.stance_cop(phase.step_index, f, float(p_feet[f, 0]), self.schedule)
+                    or default
                     for f in range(2)
                 ]
             )

@@ -295,11 +295,9 @@ def policy_controller(
 
 def plan_controller(robot: RobotModel, plan: Plan, options: WalkOptions) -> LocomotionController:
     """The optimized mode's loop for ``plan``: its periods, CoM path and footholds."""
-    settle = options.plan_settle_s
-    schedule = plan_schedule(plan, settle, options.fixed_dt_s)
-    settle = schedule.step_t[1] if settle > 0.0 else 0.0  # the settle phase as the schedule rounds it
+    schedule = plan_schedule(plan, options.plan_settle_s, options.fixed_dt_s)
     # the stone CoP ranges the tracker hands the MPC and WBC come from their own limits
-    reference = PlanReference(plan, TrackingConfig(limits=options.controller.mpc.limits), settle_s=settle)
+    reference = PlanReference(plan, TrackingConfig(limits=options.controller.mpc.limits))
     return LocomotionController(robot, schedule, reference, options.controller)
 
 

@@ -30,11 +30,14 @@ class Step:
         dt_s: MPC sampling time during this phase [s].
         n_samples: number of sampling intervals in the phase (K_l >= 5 for a walking step).
         contact: stance flags (left, right).
+        hold: a double support inserted at the start of the single-support step after it (a lift-off
+            held by the controller): the two are one step of the plan.
     """
 
     dt_s: float
     n_samples: int
     contact: tuple[bool, bool]
+    hold: bool = False
 
     @property
     def duration_s(self) -> float:
@@ -97,6 +100,8 @@ class GaitSchedule:
         self.sample_step = np.array(owner)
         self.sample_t = np.concatenate([[0.0], np.cumsum(self.sample_dt)])
         self.step_t = np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.steps])])
+        self._is_ss = np.array([s.swing_foot is not None for s in self.steps])
+        self._ss_before = np.concatenate([[0], np.cumsum(self._is_ss)])
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -207,3 +212,45 @@ class GaitSchedule:
     def step_dt(self) -> np.ndarray:
         """Sampling time of each step (settle phase included)."""
         return np.array([s.dt_s for s in self.steps])
+
+    # ------------------------------------------------------------------ single-support numbering
+    def single_support_index(self, j: int) -> int:
+        """How many single-support steps come before step j: a single-support step's number among
+        them, and for a double-support step (a settle phase, a held lift-off) the number of the
+        single-support step that follows it. Past the end every virtual step counts."""
+        n = len(self.steps)
+        return int(self._ss_before[min(j, n)]) + max(j - n, 0)
+
+    def single_support_step(self, l: int) -> int:
+        """Index of the l-th single-support step (the inverse of :meth:`single_support_index`)."""
+        ss = np.flatnonzero(self._is_ss)
+        if l < len(ss):
+            return int(ss[l])
+        return len(self.steps) + l - len(ss)
+
+    def last_swing_step(self, j: int, foot: int, first: int) -> int | None:
+        """The latest step i in [first, j) in which ``foot`` swings (where it lands), or None."""
+        for i in range(j - 1, first - 1, -1):
+            if self.step_at(i).swing_foot == foot:
+                return i
+        return None
+
+    def step_at(self, j: int) -> Step:
+        """Step j (past the end: the virtual steps :meth:`sample` continues with)."""
+        if j < len(self.steps):
+            return self.steps[j]
+        last = self.steps[-1]
+        k = j - len(self.steps)
+        contact = last.contact if (k % 2 == 1 or all(last.contact)) else last.contact[::-1]
+        return Step(last.dt_s, last.n_samples, contact)
+
+    def with_double_support(self, j: int, dt_s: float, n_samples: int = 1) -> GaitSchedule:
+        """This schedule with a held lift-off (a double-support step of ``n_samples`` x ``dt_s``,
+        ``hold``) inserted before step j (steps j.. start that much later), or step j's hold
+        lengthened by ``n_samples`` if it is one."""
+        steps = list(self.steps)
+        if steps[j].hold:
+            steps[j] = Step(steps[j].dt_s, steps[j].n_samples + n_samples, BOTH, hold=True)
+        else:
+            steps.insert(j, Step(dt_s, n_samples, BOTH, hold=True))
+        return GaitSchedule(steps)

@@ -43,10 +43,11 @@ class Reference(ABC):
         """Touchdown point (3,) of ``foot`` at the end of the swing in step ``step_index``."""
 
     def stance_cop(
-        self, step_index: int, foot: int, foot_x: float | None = None
+        self, step_index: int, foot: int, foot_x: float | None = None, gait: GaitSchedule | None = None
     ) -> tuple[float, float] | None:
-        """Centre-of-pressure range of ``foot`` standing during step ``step_index``, relative to its
-        foot_center at ``foot_x`` (None: where planned); None: the whole foot (flat ground)."""
+        """Centre-of-pressure range of ``foot`` standing during step ``step_index`` of ``gait``,
+        relative to its foot_center at ``foot_x`` (None: where planned); None: the whole foot (flat
+        ground)."""
         return None
 
     def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:

@@ -45,6 +45,9 @@ class TrackingConfig:
             of 0.05 caught more sideways drifts (seeds 2000-2099: 94 instead of 91 successes,
             seeds 3000-3099: 90 instead of 87).
         min_width_m: a foot lands at least this far to its side of the body's centre line [m].
+        lateral_dcm: sideways, carry the divergent-component error (e_p + k e_v, k =
+            ``feedback_gain_s``) to touchdown as the pendulum does, times exp(remaining / k),
+            instead of the linear e_p + e_v remaining + k e_v (its first-order expansion).
         limits: the contact limits the MPC uses: their ``stone_cop_margin`` is the share of the
             nominal stone's half length the centre of pressure may use on a stepping stone.
     """
@@ -55,20 +58,21 @@ class TrackingConfig:
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.10
     min_width_m: float = 0.04
+    lateral_dcm: bool = True
     limits: ContactLimits = field(default_factory=ContactLimits)
 
 
 class PlanReference(Reference):
     """A :class:`afmpc.reference.Reference` that reads an optimized :class:`Plan`."""
 
-    def __init__(self, plan: Plan, config: TrackingConfig | None = None, settle_s: float = 0.0) -> None:
+    def __init__(self, plan: Plan, config: TrackingConfig | None = None) -> None:
         self.plan = plan
         self.config = config if config is not None else TrackingConfig()
-        # A double-stance settle phase before the plan starts: the plan's time and step numbers are
-        # the controller's shifted by it (the MPC sees the first single support coming and moves
-        # the CoM towards the stance foot, which the plan, starting in single support, cannot).
-        self.settle_s = settle_s
-        self._step_offset = 1 if settle_s > 0.0 else 0
+        # Plan step l is the schedule's l-th single-support step: a double-stance settle phase
+        # before the plan starts (the MPC sees the first single support coming and moves the CoM
+        # towards the stance foot, which the plan, starting in single support, cannot) and a held
+        # lift-off (:class:`afmpc.controller.LiftoffHold`) take the plan's state at the touchdown
+        # that begins them and shift the plan's steps later.
         steps = plan.step_schedule()
         n_stones = len(plan.terrain().stones)
         # Whether step l's swing lands on a stepping stone (not a platform): footholds P_{l+1}.
@@ -109,17 +113,25 @@ class PlanReference(Reference):
         """Plan time at controller time t: within a step, the same phase of the planned step (the
         controller resizes steps online, so the plan is followed by step phase, not by time)."""
         phase = gait.phase_at(t)
-        j = phase.step_index - self._step_offset
-        if j < 0:
-            return 0.0
+        i, step = phase.step_index, phase.step
+        j = gait.single_support_index(i)
         if j < len(self._t_start):
-            return float(self._t_start[j] + phase.phase * self._duration[j])
-        return self._t_end + (t - gait.step_end(len(self._t_start) - 1 + self._step_offset))
+            if step.hold:  # a held lift-off and the step after it follow one step of the plan
+                share = (t - phase.t_step_start_s) / (step.duration_s + gait.step_duration(i + 1))
+            elif i > 0 and gait.step_at(i - 1).hold:
+                held = gait.step_at(i - 1).duration_s
+                share = (held + phase.phase * step.duration_s) / (held + step.duration_s)
+            elif step.swing_foot is None:  # a settle phase: the plan's start
+                share = 0.0
+            else:
+                share = phase.phase
+            return float(self._t_start[j] + share * self._duration[j])
+        return self._t_end + (t - gait.step_end(gait.single_support_step(len(self._t_start) - 1)))
 
     def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:
         """The plan's divergent component x + v/omega at the touchdown ending step ``step_index``,
         along x relative to the planned foothold of that touchdown [m]; None outside the plan."""
-        l = step_index - self._step_offset
+        l = gait.single_support_index(step_index)
         if not 0 <= l < len(self._targets):
             return None
         x = self._x_plan(float(self._t_td[l]))
@@ -139,14 +151,13 @@ class PlanReference(Reference):
         return x
 
     def stance_cop(
-        self, step_index: int, foot: int, foot_x: float | None = None
+        self, step_index: int, foot: int, foot_x: float | None = None, gait: GaitSchedule | None = None
     ) -> tuple[float, float] | None:
         """On a stepping stone, the centre of pressure stays on the nominal stone's top (shrunk by
         the limits' ``stone_cop_margin``), measured from the foot centre at ``foot_x`` (None: the
-        planned one); on a platform: the whole foot."""
-        step_index -= self._step_offset
-        if step_index < 0:
-            return None
+        planned one); on a platform: the whole foot. ``gait`` None: ``step_index`` is the plan's."""
+        if gait is not None:
+            step_index = gait.single_support_index(step_index)
         if step_index < len(self._stance_foot) and self._stance_foot[step_index] != foot:
             step_index -= 1  # the other foot: still down from the previous step (late lift-off)
         if not 0 <= step_index < len(self._stance_stone):
@@ -167,13 +178,11 @@ class PlanReference(Reference):
         return np.array([self._x(float(ti), gait) for ti in t])
 
     def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
-        step_index -= self._step_offset
-        if step_index < 0:  # the settle phase: both feet where the plan starts
-            return self.plan.p_foot[0, foot].copy()
+        t_td = gait.step_end(step_index)
+        step_index = gait.single_support_index(step_index)
         if step_index < len(self._targets):
             target = self._targets[step_index].copy()
             cfg = self.config
-            t_td = gait.step_end(step_index + self._step_offset)
             # The body's error against the plan now, carried to touchdown: a body ahead of (or faster
             # than) the plan needs its foot further ahead to brake, as the policy of eq. 6g would
             # place it. (Not the body's straight-line prediction against the plan's touchdown state,
@@ -192,7 +201,15 @@ class PlanReference(Reference):
                 target[0] = np.clip(
                     target[0] + np.clip(correction[0], -cfg.platform_slack_m, cfg.platform_slack_m), lo, hi
                 )
-            # Sideways the stones are wide, but the feet must not cross under the body.
+            # Sideways no step timing helps: the foot moves by the body's divergent-component error
+            # xi = e_p + tau e_v (tau = 1 / omega) carried to touchdown as the pendulum carries it,
+            # exp(remaining / tau) (to first order in the remaining time the correction above).
+            # Steps of 0.4-0.5 s at 0.5 m/s multiply it by 5-8: with the linear form the feet landed
+            # too close in and the body drifted sideways off the stones (seed 6000).
+            if cfg.lateral_dcm:
+                tau = cfg.feedback_gain_s
+                correction[1] = (e_p[1] + tau * e_v[1]) * np.exp(remaining / tau)
+            # The stones are wide, but the feet must not cross under the body.
             dy = np.clip(correction[1], -cfg.lateral_slack_m, cfg.lateral_slack_m)
             side = 1.0 if foot == 0 else -1.0
             y_body = state.x[4] + state.x[10] * remaining
@@ -200,7 +217,10 @@ class PlanReference(Reference):
             return target
         # After the plan (on the goal platform): the inverted-pendulum policy at the final speed.
         T = float(self._t_td[-1] - self._t_td[-2]) if len(self._t_td) > 1 else 0.15
-        t_td = float(self._t_td[-1]) + self.settle_s + T * (step_index - len(self._targets) + 1)
+        # the plan's clock, shifted by the double support (settle phase, held lift-offs) before it
+        last = gait.single_support_step(len(self._targets) - 1)
+        t_double = sum(s.duration_s for s in gait.steps[:last] if s.swing_foot is None)
+        t_td = float(self._t_td[-1]) + t_double + T * (step_index - len(self._targets) + 1)
         remaining = max(t_td - state.t, 0.0)
         side = 1.0 if foot == 0 else -1.0
         p = state.x[3:5] + state.x[9:11] * remaining
