@@ -18,7 +18,8 @@ OMEGA = np.sqrt(9.81 / 0.55)
 
 def _dcm_after(gap: float, t: float) -> float:
     """xi - c after t of the pendulum x'' = omega^2 (x - c), integrated (c = 0, x0 = 0, v0 = omega gap)."""
-    sol = solve_ivp(lambda _, y: [y[1], OMEGA**2 * y[0]], (0.0, t), [0.0, OMEGA * gap], rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(lambda _, y: [y[1], OMEGA**2 * y[0]], (0.0, t), [0.0, OMEGA * gap],
+                    rtol=1e-10, atol=1e-12)
     x, v = sol.y[:, -1]
     return x + v / OMEGA
 
@@ -73,7 +74,8 @@ def test_a_held_lift_off_and_its_step_follow_one_planned_step_without_a_jump(pla
     eps = 1e-7
     assert ref.plan_time(float(t_hold_end) - eps, held) == pytest.approx(
         ref.plan_time(float(t_hold_end) + eps, held), abs=1e-5)
-    assert ref.plan_time(float(t_end) - eps, held) == pytest.approx(planned.t_start + planned.duration, abs=1e-5)
+    end = planned.t_start + planned.duration
+    assert ref.plan_time(float(t_end) - eps, held) == pytest.approx(end, abs=1e-5)
     # the step after the hold is still plan step j: its foothold and the stance stone are the plan's
     x = plan.interpolate(ref.plan_time(float(t_hold_end), held))[0]  # a body on its plan
     swing = held.steps[j + 1].swing_foot
@@ -100,7 +102,8 @@ def test_sideways_the_foothold_moves_by_the_pendulums_dcm_error_at_touchdown(pla
     x[4] += e_p
     x[10] += e_v
     dcm = PlanReference(plan).foothold(j, swing, _state(t, x), gait)[1] - base
-    linear = PlanReference(plan, TrackingConfig(lateral_dcm=False)).foothold(j, swing, _state(t, x), gait)[1] - base
+    linear_ref = PlanReference(plan, TrackingConfig(lateral_dcm=False))
+    linear = linear_ref.foothold(j, swing, _state(t, x), gait)[1] - base
     assert dcm == pytest.approx((e_p + k * e_v) * np.exp(r / k), rel=1e-6)
     assert linear == pytest.approx(e_p + e_v * r + k * e_v, rel=1e-6)
 

@@ -221,3 +221,31 @@ def test_segment_profiles_are_scipys_bernstein_polynomials() -> None:
         got = np.array([profile(x) for x in s])
         for k in range(3):
             np.testing.assert_allclose(got[:, k], ref(s, k), atol=1e-12)
+
+
+def test_a_long_swing_keeps_the_durations_of_its_ends_and_moves_gently():
+    """swing_shape: up to shape_period_s the config's shares; a longer swing rises, lifts straight
+    up and descends in the same time [s] as one of that period, and its horizontal acceleration
+    (finite differences of the trajectory) peaks lower than with the shares stretched."""
+    from afmpc.swing import SwingConfig, swing_shape, swing_trajectory
+
+    cfg = SwingConfig(liftoff_back_m=0.0)
+    assert swing_shape(cfg, 0.3, 0.15) == (cfg.vertical_fraction, cfg.rise_end, cfg.descend_start)
+    T0, T = cfg.shape_period_s, 0.4
+    vf, rise, descend = swing_shape(cfg, 0.4, T)
+    assert vf * T == pytest.approx(cfg.vertical_fraction * T0)
+    assert rise * T == pytest.approx(cfg.rise_end * T0)
+    assert (1.0 - descend) * T == pytest.approx((1.0 - cfg.descend_start) * T0)
+    p0, p1 = np.zeros(3), np.array([0.4, 0.0, 0.0])
+
+    def peak_acc(f, r, d):
+        s = np.linspace(0.0, 1.0, 4001)
+        x = np.array([swing_trajectory(p0, p1, T, si, cfg.apex_m, f, r, d, True)[0][0] for si in s])
+        return np.max(np.abs(np.gradient(np.gradient(x, s * T), s * T)))
+
+    gentle = peak_acc(vf, rise, descend)
+    stretched = peak_acc(cfg.vertical_fraction, cfg.rise_end, cfg.descend_start)
+    # the horizontal segment lasts (1 - 2 vf) T, not T / 2: its peak scales with the square
+    ratio = ((1 - 2 * cfg.vertical_fraction) / (1 - 2 * vf)) ** 2
+    assert gentle / stretched == pytest.approx(ratio, rel=0.02)
+    assert gentle < 0.6 * stretched

@@ -75,7 +75,7 @@ def test_touchdown_dcm_is_the_plans(plan):
 
 def test_step_timing_config_defaults_are_bounded():
     cfg = StepTiming()
-    assert 0.0 < cfg.max_shorten < cfg.max_lengthen < 1.0
+    assert 0.0 < cfg.max_shorten < 1.0 and 0.0 < cfg.max_lengthen_s < 0.1
     assert 0.0 < cfg.freeze_phase < 1.0
     assert ControllerConfig().step_timing.enabled
 

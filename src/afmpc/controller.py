@@ -19,7 +19,7 @@ from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
-from afmpc.swing import SwingConfig, swing_force, swing_trajectory, vertical_fraction_for
+from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
 from afmpc.types import BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
@@ -114,7 +114,7 @@ class LocomotionController:
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
-        self._swing_vf: dict[tuple[int, int], float] = {}  # vertical-only share of each swing
+        self._swing_vf: dict[tuple[int, int], tuple[float, float, float]] = {}  # each swing's shape
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self.mpc_failures = 0
@@ -193,10 +193,10 @@ class LocomotionController:
         target = self.reference.foothold(j, swing, state, self.schedule)[0]
         return float(omega), float(x0[3] + x0[9] / omega - c), float(target + d_plan - c)
 
-    def _longest_step(self, j: int, lengthen: float) -> float:
-        """Step j's planned duration lengthened by the share ``lengthen``, within the dt bounds [s]."""
+    def _longest_step(self, j: int, lengthen_s: float) -> float:
+        """Step j's planned duration lengthened by ``lengthen_s``, within the dt bounds [s]."""
         n = self.schedule.steps[j].n_samples
-        return float(min(self._planned_duration[j] * (1.0 + lengthen), n * DT_MAX_S))
+        return float(min(self._planned_duration[j] + lengthen_s, n * DT_MAX_S))
 
     def _hold_liftoff(self, state: RobotState, phase, p_feet: np.ndarray):
         """At the first sample of a single-support step, keep (or go on keeping) the old stance
@@ -218,7 +218,7 @@ class LocomotionController:
         if pend is None:
             return phase
         omega, gap, reach = pend
-        t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen)
+        t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
         if can_lift_off(gap, reach, omega, t_max):
             return phase
         self.set_schedule(self.schedule.with_double_support(j - 1 if held else j, step.dt_s))
@@ -241,12 +241,12 @@ class LocomotionController:
         planned = self._planned_duration[j]
         elapsed = state.t - phase.t_step_start_s
         if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
-            T = planned * (1.0 + cfg.max_lengthen)
+            T = planned + cfg.max_lengthen_s
         elif num <= den:  # already there
             T = elapsed
         else:
             T = elapsed + np.log(num / den) / omega
-        T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned * (1.0 + cfg.max_lengthen))
+        T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned + cfg.max_lengthen_s)
         T = max(T, elapsed + cfg.min_remaining_s)
         # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
         T = float(np.clip(T, step.n_samples * DT_MIN_S, step.n_samples * DT_MAX_S))
@@ -316,17 +316,13 @@ class LocomotionController:
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
                 sw = cfg.swing
-                vf = sw.vertical_fraction
-                if sw.accel_max_mps2 is not None:
-                    if key not in self._swing_vf:  # once per swing: from its first tick's target
-                        dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                        self._swing_vf[key] = vertical_fraction_for(
-                            dist, T, vf, sw.accel_max_mps2, sw.quintic
-                        )
-                    vf = self._swing_vf[key]
+                if key not in self._swing_vf:  # once per swing: from its first tick's target
+                    dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
+                    self._swing_vf[key] = swing_shape(sw, dist, T)
+                vf, rise_end, descend_start = self._swing_vf[key]
                 out[foot] = swing_trajectory(
                     p0, p1, T, phase.phase, sw.apex_m, vf,
-                    sw.rise_end, sw.descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,
+                    rise_end, descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,
                 )
         return out
 

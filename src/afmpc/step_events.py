@@ -29,7 +29,12 @@ class StepTiming:
 
     Attributes:
         enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
-        max_lengthen: largest lengthening of a step, as a fraction of the planned duration.
+        max_lengthen_s: largest lengthening of a step [s]. Sideways the divergent component
+            grows by exp(omega dT) over a lengthening dT, however long the step, and the next
+            foothold must take that error: 0.045 s is the 30 % that was measured on the 0.15 s
+            steps of 1.5 m/s (exp(4.2 x 0.045) = 1.2). As a share, 30 % of a 0.35 s step of
+            0.5 m/s (0.105 s, x 1.55) landed feet at the 0.10 m sideways slack and the body drifted
+            off (seed 6000); no lengthening at all took 2.0 m/s from 8/10 to 2/10 (6000-6009).
         max_shorten: largest shortening of a step, as a fraction of the planned duration. Smaller:
             a swing cut short lands late (the foot hovered while the next step began and the gait
             lost its order with the footholds on 16/16 courses with swing kd 30).
@@ -39,7 +44,7 @@ class StepTiming:
     """
 
     enabled: bool = True
-    max_lengthen: float = 0.3
+    max_lengthen_s: float = 0.045
     max_shorten: float = 0.15
     freeze_phase: float = 0.6
     min_remaining_s: float = 0.02
@@ -64,7 +69,7 @@ class LiftoffHold:
         enabled: hold lift-offs (only with a reference that provides ``touchdown_dcm``).
         max_s: longest hold of one lift-off [s].
         lengthening: the T_max of the test as a share of the step timing's own largest
-            lengthening (``StepTiming.max_lengthen``; 0: the planned duration).
+            lengthening (``StepTiming.max_lengthen_s``; 0: the planned duration).
     """
 
     enabled: bool = True

@@ -83,6 +83,12 @@ class SwingConfig:
             thigh saturated (4 % of the time), the trunk pitched 25 deg forward and the robot ran
             4.6 % slow; bounded, -0.2 %. Optimized mode, seeds 2000-2009: 9/10 -> 10/10;
             3000-3009: 10/10 -> 10/10.
+        shape_period_s: a swing longer than this keeps the absolute durations its vertical-only,
+            rising and descending parts have in a swing of this period [s] (``swing_shape``); the
+            shares above were measured on the 0.1-0.2 s steps of 1.5 m/s, so shorter swings are
+            unchanged. With the shares alone a 0.35 s step of 0.5 m/s moved the foot 0.4 m in
+            0.17 s (80 m/s^2), the swing hip's yaw torque sat at its cap and the trunk yawed
+            +-0.2 rad over the stones of seed 6000; with 0.2, +-0.1 rad. None: the shares always.
     """
 
     apex_m: float = 0.06
@@ -100,6 +106,7 @@ class SwingConfig:
     hip_yaw_torque_max_nm: float | None = 3.0
     liftoff_back_m: float = 0.02
     accel_max_mps2: float | None = 500.0
+    shape_period_s: float | None = 0.2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.apex_m <= 0.3:
@@ -114,6 +121,8 @@ class SwingConfig:
             raise ConfigError(f"swing liftoff_back_m must be in [0, 0.1] m, got {self.liftoff_back_m}")
         if self.liftoff_back_m > 0.0 and self.vertical_fraction <= 0.0:
             raise ConfigError("swing liftoff_back_m > 0 needs a vertical_fraction > 0 to move back in")
+        if self.shape_period_s is not None and not self.shape_period_s > 0.0:
+            raise ConfigError(f"swing shape_period_s must be > 0 or None, got {self.shape_period_s}")
         lim = self.hip_yaw_torque_max_nm
         if lim is not None and not lim > 0.0:
             raise ConfigError(f"swing hip_yaw_torque_max_nm must be > 0 or None, got {lim}")
@@ -159,6 +168,21 @@ def vertical_fraction_for(
     peak = c D / ((1 - 2 f) T)^2 with c = 5.77 (quintic) or 6 (cubic)."""
     h = np.sqrt(_PEAK_ACC[quintic] * max(distance_m, 0.0) / accel_max_mps2) / max(duration_s, 1e-6)
     return float(np.clip(0.5 * (1.0 - h), MIN_VERTICAL_FRACTION, vertical_fraction))
+
+
+def swing_shape(config: SwingConfig, distance_m: float, duration_s: float) -> tuple[float, float, float]:
+    """(vertical_fraction, rise_end, descend_start) of a swing over ``distance_m`` lasting
+    ``duration_s``: the config's, except that a swing longer than ``config.shape_period_s`` keeps
+    the durations [s] its vertical-only, rising and descending parts have in a swing of that period
+    (the horizontal travel gets the extra time), and the vertical-only share shrinks to keep the
+    horizontal acceleration within ``accel_max_mps2`` (:func:`vertical_fraction_for`)."""
+    scale = 1.0
+    if config.shape_period_s is not None and duration_s > config.shape_period_s:
+        scale = config.shape_period_s / duration_s
+    vf = config.vertical_fraction * scale
+    if config.accel_max_mps2 is not None:
+        vf = vertical_fraction_for(distance_m, duration_s, vf, config.accel_max_mps2, config.quintic)
+    return vf, config.rise_end * scale, 1.0 - (1.0 - config.descend_start) * scale
 
 
 def _cubic(s: float) -> tuple[float, float, float]:
