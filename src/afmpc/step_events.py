@@ -63,7 +63,14 @@ class LiftoffHold:
     coming single support to reach the plan's touchdown offset within the longest step the step
     timing allows, the old stance foot stays down: a double-support step (one sample at a time)
     in which both stones carry the robot and the MPC pushes the CoM forward from the rear one,
-    until xi - c >= (p_next + d_plan - c) exp(-omega T_max).
+    until xi - c >= (p_next + d_plan - c) exp(-omega T_max). The plan follows: a hold and the
+    step after it are one planned step, its reference advancing over both.
+    Measured at 0.5 m/s, seeds 6000-6009: without holds every course fell on stones 1-3 (22/78
+    stones); with them 3/10 crossed and 64/78 stones were reached. Only with both feet down: a
+    variant that also held a lift-off until a late swing foot touched down (stance by measured
+    contact only) crossed 2/10 at 0.5 m/s but 2/10 instead of 9/10 at 1.0 m/s (the landing foot
+    bounced, contact flickering in and out of stance). A second test, the sideways DCM error
+    grown over the step within the foothold's 0.10 m slack, cost a course at 1.0 m/s (2 seeds).
 
     Attributes:
         enabled: hold lift-offs (only with a reference that provides ``touchdown_dcm``).
