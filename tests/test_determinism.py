@@ -59,3 +59,35 @@ def test_same_run_twice_is_bit_identical(tmp_path: Path) -> None:
         assert a.shape == b.shape, k
         # Bitwise: the same bytes (NaN == NaN, +0 != -0).
         assert a.tobytes() == b.tobytes(), f"log[{k!r}] differs: max |a - b| = {np.nanmax(np.abs(a - b))}"
+
+
+_IMPORTS = """
+import sys
+import afmpc
+print(sorted(m for m in ("proxsuite", "scipy") if m in sys.modules))
+import proxsuite  # a user's import after afmpc's: the hook picks the build
+print(proxsuite._submodule.__name__)
+"""
+
+
+def _imports(env_extra: dict[str, str]) -> list[str]:
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = dict(os.environ, **env_extra)
+    env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
+    out = subprocess.run([sys.executable, "-c", _IMPORTS], env=env, check=True, timeout=60,
+                         capture_output=True, text=True)
+    return out.stdout.split("\n")
+
+
+def test_import_afmpc_defers_proxsuite_and_keeps_the_portable_build() -> None:
+    """``import afmpc`` loads neither proxsuite nor scipy (a cold 'afmpc plan' needs neither), and a
+    later ``import proxsuite`` still loads the portable build, unless AFMPC_DETERMINISTIC=0."""
+    loaded, build = _imports({"AFMPC_DETERMINISTIC": "1"})[:2]
+    assert loaded == "[]"
+    assert build == "proxsuite.proxsuite_pywrap"
+    # opting out: proxsuite picks its build itself (not the hook's portable one, on an AVX CPU)
+    import afmpc.qp  # noqa: F401  (this process's proxsuite: the portable build, as the other tests')
+    import proxsuite.instructionset as simd
+
+    if simd.has_AVX2() or simd.has_AVX512F():
+        assert _imports({"AFMPC_DETERMINISTIC": "0"})[1] != "proxsuite.proxsuite_pywrap"

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from afmpc import reproducible
 
-reproducible.select_qp_build()  # before mpc.py and wbc.py import proxsuite (afmpc.reproducible)
+reproducible.install_qp_build_hook()  # proxsuite's portable build when it is imported
 
 from afmpc.errors import (  # noqa: E402
     AfmpcError,

@@ -23,7 +23,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import brentq
 
 from afmpc.errors import IKError
 
@@ -105,6 +104,10 @@ def _nearest_root(f, x0: float, half_width: float) -> float | None:
     i = min(brackets, key=lambda i: abs(0.5 * (xs[i] + xs[i + 1]) - x0))
     if fs[i] == 0.0:
         return float(xs[i])
+    # imported here: scipy.optimize costs 0.3-0.6 s to import, and a cold 'afmpc plan' (which
+    # imports this module for the robot's kinematics) never solves IK
+    from scipy.optimize import brentq
+
     return float(brentq(f, xs[i], xs[i + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
 
 

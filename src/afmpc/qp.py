@@ -26,9 +26,12 @@ from dataclasses import dataclass
 
 import daqp
 import numpy as np
-import proxsuite
 
+from afmpc import reproducible
 from afmpc.errors import ConfigError
+
+reproducible.select_qp_build()  # the portable build, or a warning when another one is loaded
+import proxsuite  # noqa: E402
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _WARM_START = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
