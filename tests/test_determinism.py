@@ -8,6 +8,7 @@ from tick 3 on).
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import subprocess
@@ -86,7 +87,7 @@ def test_import_afmpc_defers_proxsuite_and_keeps_the_portable_build() -> None:
     assert loaded == "[]"
     assert build == "proxsuite.proxsuite_pywrap"
     # opting out: proxsuite picks its build itself (not the hook's portable one, on an AVX CPU)
-    import afmpc.qp  # noqa: F401  (this process's proxsuite: the portable build, as the other tests')
+    importlib.import_module("afmpc.qp")  # first: this process's proxsuite is the portable build
     import proxsuite.instructionset as simd
 
     if simd.has_AVX2() or simd.has_AVX512F():
