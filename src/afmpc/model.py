@@ -66,16 +66,17 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
 
 def mj_to_pin(qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """MuJoCo (qpos (17,), qvel (16,)) of the robot -> Pinocchio (q (17,), v (16,))."""
-    q = np.empty(17)
-    q[0:3] = qpos[0:3]
-    q[3:6] = qpos[4:7]
-    q[6] = qpos[3]
-    q[7:] = qpos[7:]
-    R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    q = qpos[_MJ_TO_PIN_Q]  # a copy: (x, y, z, qw, qx, qy, qz, joints) -> (x, y, z, qx, qy, qz, qw, ...)
+    w, x, y, z = qpos[3:7].tolist()  # Python floats: four numpy scalar reads cost more
+    R = pin.Quaternion(w, x, y, z).toRotationMatrix()
     v = np.empty(16)
     v[0:3] = R.T @ qvel[0:3]
     v[3:] = qvel[3:]
     return q, v
+
+
+#: qpos indices in Pinocchio's order (MuJoCo's quaternion is (w, x, y, z), Pinocchio's (x, y, z, w)).
+_MJ_TO_PIN_Q = np.r_[0:3, 4:7, 3, 7:17]
 
 
 def pin_to_mj(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

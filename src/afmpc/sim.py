@@ -109,11 +109,13 @@ class Simulator:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._foot_geoms = np.array([m.geom(name).id for name in FOOT_GEOMS])
+        # Geom ids as Python ints and lookups as tuples and dicts: the contact checks run twice a
+        # tick over a handful of contacts, where indexing numpy arrays costs more than the work.
+        self._foot_geoms = tuple(int(m.geom(name).id) for name in FOOT_GEOMS)
         self._trunk_body = m.body(TRUNK_BODY).id
         robot_bodies = {b for b in range(m.nbody) if self._is_descendant(b, self._trunk_body)}
-        self._robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
-        self._stone_of_geom = {m.geom(f"stone_{i}").id: i for i in range(len(terrain.stones))}
+        self._robot_geom = tuple(bool(m.geom_bodyid[g] in robot_bodies) for g in range(m.ngeom))
+        self._stone_of_geom = {int(m.geom(f"stone_{i}").id): i for i in range(len(terrain.stones))}
         qadr = m.jnt_qposadr[m.joint(ROOT_JOINT).id]
         if qadr != 0:
             raise ValueError("the robot's root joint must be the first joint of the scene")
@@ -191,13 +193,12 @@ class Simulator:
 
     def foot_contacts(self) -> tuple[np.ndarray, tuple[int | None, int | None]]:
         """Which feet touch something, and the index of the stone each touches (None: no stone)."""
-        d = self.data
         touching = np.zeros(2, dtype=bool)
         stones: list[int | None] = [None, None]
-        for i in range(d.ncon):
-            c = d.contact[i]
+        # the (ncon, 2) geom pairs in one read (d.contact[i] builds a struct view per contact)
+        for g1, g2 in self.data.contact.geom.tolist():
             for foot, g in enumerate(self._foot_geoms):
-                other = c.geom2 if c.geom1 == g else c.geom1 if c.geom2 == g else None
+                other = g2 if g1 == g else g1 if g2 == g else None
                 if other is None:
                     continue
                 touching[foot] = True
@@ -219,10 +220,9 @@ class Simulator:
             support = self.terrain.start.top
         if p[2] - support < cfg.fall_height_m:
             return f"trunk too low ({p[2] - support:.2f} m above the support at x = {p[0]:.2f} m)"
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            robot_geom = g1 if self._robot_geom[g1] else g2 if self._robot_geom[g2] else None
+        robot_geoms = self._robot_geom
+        for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
+            robot_geom = g1 if robot_geoms[g1] else g2 if robot_geoms[g2] else None
             if robot_geom is None:
                 continue
             other = g2 if robot_geom == g1 else g1
@@ -232,7 +232,7 @@ class Simulator:
                     or self.model.body(int(self.model.geom_bodyid[robot_geom])).name
                 )
                 where = self.model.geom(other).name or "the floor"
-                return f"non-foot contact ({part} on {where} at x = {c.pos[0]:.2f} m)"
+                return f"non-foot contact ({part} on {where} at x = {d.contact.pos[i, 0]:.2f} m)"
             if other not in self._stone_of_geom:
                 return "foot touched the floor below the stones"
         return None
