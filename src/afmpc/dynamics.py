@@ -19,6 +19,7 @@ re-integration.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -199,33 +200,65 @@ def discrete_horizon_matrices(
     Rz = np.zeros((k, 3, 3))
     Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
     Rz_T = np.transpose(Rz, (0, 2, 1))
-    I_inv_body = np.linalg.inv(params.inertia_body)
+    I_inv_body, B_v = _body_constants(params)
     I_inv = Rz @ I_inv_body @ Rz_T  # inverse of the world inertia Rz I Rz^T
+    dt3 = dt[:, None, None]
     h2 = 0.5 * dt * dt
-    eye = np.eye(3)
-    Ad = np.broadcast_to(np.eye(NX_AUG), (k, NX_AUG, NX_AUG)).copy()
-    Ad[:, THETA, OMEGA] = Rz_T * dt[:, None, None]
-    Ad[:, P_C, V_C] = eye * dt[:, None, None]
-    Ad[:, P_C, G] = eye * h2[:, None, None]
-    Ad[:, V_C, G] = eye * dt[:, None, None]
+    h23 = h2[:, None, None]
+    Ad = _identity_stack(k).copy()
+    Ad[:, THETA, OMEGA] = Rz_T * dt3
+    Ad[:, P_C, V_C] = _EYE3 * dt3
+    Ad[:, P_C, G] = _EYE3 * h23
+    Ad[:, V_C, G] = Ad[:, P_C, V_C]  # the same products, eye * dt
     if com_offset is not None:  # gravity's moment about p_c (see gravity_moment)
         Gw = I_inv @ (params.mass_kg * skew(np.asarray(com_offset, float)))
-        Ad[:, OMEGA, G] = Gw * dt[:, None, None]
-        Ad[:, THETA, G] = (Rz_T @ Gw) * h2[:, None, None]
+        Ad[:, OMEGA, G] = Gw * dt3
+        Ad[:, THETA, G] = (Rz_T @ Gw) * h23
     r = np.asarray(p_feet, float) - np.asarray(p_c, float)[:, None, :]  # (k, 2, 3) lever arms
     B_omega = np.empty((k, 3, NU))  # angular acceleration per unit input
-    Lw = Rz @ L_SELECT
-    for n in range(2):
-        B_omega[:, :, force_index(n)] = I_inv @ skew_batch(r[:, n])
-        B_omega[:, :, moment_index(n)] = I_inv @ Lw
-    B_v = np.zeros((3, NU))  # linear acceleration per unit input
-    B_v[:, 0:3] = B_v[:, 3:6] = eye / params.mass_kg
+    # both feet's moment columns are the same product, and both force columns one batched product
+    B_omega[:, :, 6:8] = I_inv @ (Rz @ L_SELECT)
+    B_omega[:, :, 8:10] = B_omega[:, :, 6:8]
+    B_force = I_inv[:, None] @ skew_batch(r.reshape(2 * k, 3)).reshape(k, 2, 3, 3)  # (k, 2, 3, 3)
+    B_omega[:, :, 0:3] = B_force[:, 0]
+    B_omega[:, :, 3:6] = B_force[:, 1]
     Bd = np.zeros((k, NX_AUG, NU))
-    Bd[:, THETA] = (Rz_T @ B_omega) * h2[:, None, None]
-    Bd[:, P_C] = B_v * h2[:, None, None]
-    Bd[:, OMEGA] = B_omega * dt[:, None, None]
-    Bd[:, V_C] = B_v * dt[:, None, None]
+    Bd[:, THETA] = (Rz_T @ B_omega) * h23
+    Bd[:, P_C] = B_v * h23
+    Bd[:, OMEGA] = B_omega * dt3
+    Bd[:, V_C] = B_v * dt3
     return Ad, Bd
+
+
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=8)
+def _identity_stack(k: int) -> np.ndarray:
+    """(k, 15, 15) identities, read-only (copied by the caller): built once per horizon length."""
+    stack = np.broadcast_to(np.eye(NX_AUG), (k, NX_AUG, NX_AUG)).copy()
+    stack.flags.writeable = False
+    return stack
+
+
+def _body_constants(params: SrbParams) -> tuple[np.ndarray, np.ndarray]:
+    """The body-frame inverse inertia (3, 3) and the linear acceleration per unit input B_v (3, 10)
+    of ``params``, computed once per (inertia, mass): the MPC asks for them every update."""
+    key = (params.inertia_body.tobytes(), params.mass_kg)
+    cached = _BODY_CONSTANTS.get(key)
+    if cached is None:
+        I_inv_body = np.linalg.inv(params.inertia_body)
+        B_v = np.zeros((3, NU))
+        B_v[:, 0:3] = B_v[:, 3:6] = np.eye(3) / params.mass_kg
+        I_inv_body.flags.writeable = B_v.flags.writeable = False
+        if len(_BODY_CONSTANTS) > 16:  # a sweep of inertias: do not grow without bound
+            _BODY_CONSTANTS.clear()
+        cached = _BODY_CONSTANTS[key] = (I_inv_body, B_v)
+    return cached
+
+
+_BODY_CONSTANTS: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
 
 
 def skew_batch(v: np.ndarray) -> np.ndarray:

@@ -159,6 +159,43 @@ class MpcSolution:
         return self.U[0]
 
 
+def condense(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """S_x (k*15, 15) and S_u (k*15, k*10) with X = S_x x_0 + S_u U (X stacks x_1..x_k).
+
+    Block row i of [S_x | S_u] is [A_i..A_0 | A_i..A_1 B_0, ..., A_i B_{i-1}, B_i, 0, ...]: A_i times
+    the block row above on its nonzero columns (one product a step instead of two full-width
+    ones; the zero columns to the right stay zero), written in place. Each entry is the same dot
+    product as in the plain recursion x_{i+1} = A_i x_i + B_i u_i, so the result is bitwise that
+    of :func:`condense_reference` (tests check it).
+    """
+    k = Ad.shape[0]
+    M = np.zeros((k * NX_AUG, NX_AUG + k * NU))  # [S_x | S_u]
+    np.matmul(Ad[0], np.eye(NX_AUG), out=M[:NX_AUG, :NX_AUG])  # A_0 @ I as the recursion (-0.0 kept)
+    M[:NX_AUG, NX_AUG : NX_AUG + NU] = Bd[0]
+    for i in range(1, k):
+        r0, c1 = i * NX_AUG, NX_AUG + i * NU
+        np.matmul(Ad[i], M[r0 - NX_AUG : r0, :c1], out=M[r0 : r0 + NX_AUG, :c1])
+        M[r0 : r0 + NX_AUG, c1 : c1 + NU] = Bd[i]
+    return np.ascontiguousarray(M[:, :NX_AUG]), np.ascontiguousarray(M[:, NX_AUG:])
+
+
+def condense_reference(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`condense` as the plain recursion over full block rows (the reference of its test)."""
+    k = Ad.shape[0]
+    Sx = np.empty((k * NX_AUG, NX_AUG))
+    Su = np.zeros((k * NX_AUG, k * NU))
+    prev_x = np.eye(NX_AUG)
+    prev_u = np.zeros((NX_AUG, k * NU))
+    for i in range(k):
+        rows = slice(i * NX_AUG, (i + 1) * NX_AUG)
+        prev_x = Ad[i] @ prev_x
+        prev_u = Ad[i] @ prev_u
+        prev_u[:, i * NU : (i + 1) * NU] = Bd[i]
+        Sx[rows] = prev_x
+        Su[rows] = prev_u
+    return Sx, Su
+
+
 class Mpc:
     """Adaptive-frequency MPC: ``solve(x0, horizon)`` once per sampling interval."""
 
@@ -205,17 +242,7 @@ class Mpc:
         Ad, Bd = discrete_horizon_matrices(
             x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
         )
-        Sx = np.empty((k * NX_AUG, NX_AUG))
-        Su = np.zeros((k * NX_AUG, k * NU))
-        prev_x = np.eye(NX_AUG)
-        prev_u = np.zeros((NX_AUG, k * NU))
-        for i in range(k):
-            rows = slice(i * NX_AUG, (i + 1) * NX_AUG)
-            prev_x = Ad[i] @ prev_x
-            prev_u = Ad[i] @ prev_u
-            prev_u[:, i * NU : (i + 1) * NU] = Bd[i]
-            Sx[rows] = prev_x
-            Su[rows] = prev_u
+        Sx, Su = condense(Ad, Bd)
         contact = np.asarray(horizon.contact, bool)
         active, C, lo, hi = self._pattern(contact)
         if horizon.cop is not None:
