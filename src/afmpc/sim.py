@@ -64,24 +64,24 @@ class Logger:
     """
 
     def __init__(self) -> None:
-        self._buffers: dict[str, np.ndarray] = {}
-        self._rows: dict[str, int] = {}
+        # name -> [buffer, rows written]: one dict lookup per signal (two dicts cost twice that)
+        self._channels: dict[str, list] = {}
 
     def log(self, **signals) -> None:
-        buffers, rows = self._buffers, self._rows
+        channels = self._channels
         for name, value in signals.items():
-            buf = buffers.get(name)
-            n = rows.get(name, 0)
-            if buf is None:
+            channel = channels.get(name)
+            if channel is None:
                 first = np.asarray(value, dtype=float)
-                buf = buffers[name] = np.empty((1024, *first.shape))
-            elif n == buf.shape[0]:
-                buf = buffers[name] = np.concatenate([buf, np.empty_like(buf)])
+                channel = channels[name] = [np.empty((1024, *first.shape)), 0]
+            buf, n = channel
+            if n == len(buf):
+                buf = channel[0] = np.concatenate([buf, np.empty_like(buf)])
             buf[n] = value
-            rows[name] = n + 1
+            channel[1] = n + 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: buf[: self._rows[k]].copy() for k, buf in self._buffers.items()}
+        return {k: buf[:n].copy() for k, (buf, n) in self._channels.items()}
 
     def save(self, path: str | Path, **extra) -> None:
         np.savez_compressed(path, **self.arrays(), **extra)
@@ -107,6 +107,7 @@ class Simulator:
             )
             weld.solref = [2.0 * self.config.physics_dt_s, 1.0]
         self.model = spec.compile()
+        self._substeps = self.config.substeps
         self.data = mujoco.MjData(self.model)
         m = self.model
         # Geom ids as Python ints and lookups as tuples and dicts: the contact checks run twice a
@@ -241,5 +242,5 @@ class Simulator:
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques ``tau`` (10,) [N m] for one control period (clipped by MuJoCo)."""
         self.data.ctrl[:10] = tau
-        for _ in range(self.config.substeps):
-            mujoco.mj_step(self.model, self.data)
+        # the substeps in one call (mj_step repeated nstep times, as the loop over it was)
+        mujoco.mj_step(self.model, self.data, nstep=self._substeps)
