@@ -200,7 +200,7 @@ def discrete_horizon_matrices(
     Rz = np.zeros((k, 3, 3))
     Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
     Rz_T = np.transpose(Rz, (0, 2, 1))
-    I_inv_body, B_v = _body_constants(params)
+    I_inv_body, B_v = body_constants(params)
     I_inv = Rz @ I_inv_body @ Rz_T  # inverse of the world inertia Rz I Rz^T
     dt3 = dt[:, None, None]
     h2 = 0.5 * dt * dt
@@ -242,7 +242,7 @@ def _identity_stack(k: int) -> np.ndarray:
     return stack
 
 
-def _body_constants(params: SrbParams) -> tuple[np.ndarray, np.ndarray]:
+def body_constants(params: SrbParams) -> tuple[np.ndarray, np.ndarray]:
     """The body-frame inverse inertia (3, 3) and the linear acceleration per unit input B_v (3, 10)
     of ``params``, computed once per (inertia, mass): the MPC asks for them every update."""
     key = (params.inertia_body.tobytes(), params.mass_kg)

@@ -17,8 +17,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from afmpc.contact import ContactLimits, patch_cop_rows
-from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
+from afmpc.dynamics import (
+    NU,
+    NX,
+    NX_AUG,
+    SrbParams,
+    body_constants,
+    discrete_horizon_matrices,
+    foot_input_index,
+    skew,
+)
 from afmpc.errors import ConfigError, SolverError
+from afmpc.model import L_SELECT
 from afmpc.qp import QpSettings, QpSolver
 
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
@@ -38,6 +48,9 @@ class MpcConfig:
         eps_abs: the QP solver's absolute tolerance.
         max_iter: its iteration limit.
         qp_solver: "daqp" or "proxqp" (:class:`afmpc.qp.QpSettings`).
+        compiled: discretize and condense the horizon with the numba kernel
+            (:mod:`afmpc.mpc_compiled`, agrees with the NumPy reference to rounding); False: the
+            NumPy reference (:func:`afmpc.dynamics.discrete_horizon_matrices`, :func:`condense`).
     """
 
     horizon: int = 10
@@ -48,6 +61,7 @@ class MpcConfig:
     eps_abs: float = 1e-7
     max_iter: int = 1000
     qp_solver: str = "daqp"
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         if not 1 <= self.horizon <= 50:
@@ -210,6 +224,10 @@ class Mpc:
         # starts cold and replaces it (max_instances=1), as the MPC always did.
         self._solver = QpSolver(self.config.qp, 1)
         self._last: MpcSolution | None = None
+        if self.config.compiled:  # numba and the kernel load now, not in the first update
+            from afmpc import mpc_compiled
+
+            mpc_compiled.warm_up()
 
     def _pattern(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Decision-variable indices and the constraint block of a contact pattern (cached: a
@@ -239,10 +257,13 @@ class Mpc:
         x0_aug = np.concatenate([x0, cfg.srb.gravity])
         # Linearize each step about the reference (yaw, p_c): the lever arms p_n - p_c.
         x_lin = np.vstack([x0[None], horizon.x_ref[:-1]])
-        Ad, Bd = discrete_horizon_matrices(
-            x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
-        )
-        Sx, Su = condense(Ad, Bd)
+        if cfg.compiled:
+            Sx, Su = self._condensed_compiled(x_lin, horizon)
+        else:
+            Ad, Bd = discrete_horizon_matrices(
+                x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
+            )
+            Sx, Su = condense(Ad, Bd)
         contact = np.asarray(horizon.contact, bool)
         active, C, lo, hi = self._pattern(contact)
         if horizon.cop is not None:
@@ -255,6 +276,23 @@ class Mpc:
         H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
         g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
         return MpcProblem(active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon)
+
+    def _condensed_compiled(self, x_lin: np.ndarray, horizon: Horizon) -> tuple[np.ndarray, np.ndarray]:
+        """S_x, S_u by the compiled kernel (its arguments contiguous float64, as warmed up)."""
+        from afmpc import mpc_compiled  # loaded by __init__
+
+        srb = self.config.srb
+        I_inv_body, _ = body_constants(srb)
+        offset = horizon.com_offset
+        m_skew = np.zeros((3, 3)) if offset is None else srb.mass_kg * skew(np.asarray(offset, float))
+
+        def c(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a, dtype=float)
+
+        return mpc_compiled.condensed_horizon(
+            c(x_lin[:, 2]), c(x_lin[:, 3:6]), c(horizon.p_feet), c(horizon.dt), I_inv_body,
+            float(srb.mass_kg), m_skew, L_SELECT,
+        )
 
     def solve(self, x0: np.ndarray, horizon: Horizon) -> MpcSolution:
         """Build and solve; on a solver failure keep the last feasible plan (shifted by one step).
