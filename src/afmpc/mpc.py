@@ -270,11 +270,16 @@ class Mpc:
             stance = zip(*np.nonzero(contact), strict=True)
             C = patch_cop_rows(C, [(j, horizon.cop[i, n]) for j, (i, n) in enumerate(stance)])
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
-        Sz = Su[:, active]
-        QSz = self._q_bar[:, None] * Sz
-        H = 2.0 * (Sz.T @ QSz)
-        H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
-        g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
+        if cfg.compiled:
+            from afmpc import mpc_compiled  # loaded by __init__
+
+            H, g = mpc_compiled.qp_terms(Sx, Su, x0_aug, ref.ravel(), self._q_bar, active, cfg.r_weight)
+        else:
+            Sz = Su[:, active]
+            QSz = self._q_bar[:, None] * Sz
+            H = 2.0 * (Sz.T @ QSz)
+            H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
+            g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
         return MpcProblem(active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon)
 
     def _condensed_compiled(self, x_lin: np.ndarray, horizon: Horizon) -> tuple[np.ndarray, np.ndarray]:

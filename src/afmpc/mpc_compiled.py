@@ -1,10 +1,12 @@
 """The MPC's horizon discretization and condensing compiled with numba: [S_x | S_u] of
-:func:`afmpc.mpc.condense` applied to :func:`afmpc.dynamics.discrete_horizon_matrices`, in one call.
+:func:`afmpc.mpc.condense` applied to :func:`afmpc.dynamics.discrete_horizon_matrices`, in one call,
+and the QP's H and g from them (:func:`qp_terms`).
 
 Why: the NumPy reference spends ~110 us of an MPC update in Python and numpy call overhead (about
-60 calls on 3x3 to 15x115 arrays). Here each step's A_i is applied by its blocks (A_i = I plus
-the dt and dt^2/2 blocks of the ZOH, see discrete_horizon_matrices), which skips its zeros, and
-B_i is written in place. The results agree with the reference to rounding
+60 calls on 3x3 to 15x115 arrays), and ~70 us more gathering S_z and forming H and g. Here each
+step's A_i is applied by its blocks (A_i = I plus the dt and dt^2/2 blocks of the ZOH, see
+discrete_horizon_matrices), which skips its zeros, and B_i is written in place; H and g are one
+BLAS product each. The results agree with the reference to rounding
 (``tests/test_mpc_compiled.py``), not bit for bit: the products are summed in another order.
 
 The MPC imports this module on its first compiled build, so ``import afmpc`` and ``afmpc plan`` do
@@ -122,9 +124,32 @@ def condensed_horizon(yaw, p_c, p_feet, dt, I_inv_body, mass, m_skew_offset, L_s
     return np.ascontiguousarray(M[:, :NX_AUG]), np.ascontiguousarray(M[:, NX_AUG:])
 
 
+@numba.njit(cache=True)
+def qp_terms(Sx, Su, x0_aug, ref, q_bar, active, r_weight):
+    """H and g of the condensed QP (:meth:`afmpc.mpc.Mpc.build`): with S_z the columns ``active``
+    of S_u, H = 2 S_z^T Q S_z + 2 r I and g = 2 (Q S_z)^T (S_x x_0 - ref); the products by BLAS."""
+    nrow, nz = Su.shape[0], active.shape[0]
+    Sz = np.empty((nrow, nz))
+    QSz = np.empty((nrow, nz))
+    for r in range(nrow):
+        q = q_bar[r]
+        for a in range(nz):
+            v = Su[r, active[a]]
+            Sz[r, a] = v
+            QSz[r, a] = q * v
+    H = 2.0 * np.dot(Sz.T, QSz)
+    for a in range(nz):
+        H[a, a] += 2.0 * r_weight
+    g = 2.0 * np.dot(QSz.T, np.dot(Sx, x0_aug) - ref)
+    return H, g
+
+
 def warm_up() -> None:
     """Load the compiled kernel (from numba's cache, or compile it) for the argument types the MPC
     passes, so that the first MPC update does not wait for it."""
     k = 2
     condensed_horizon(np.zeros(k), np.zeros((k, 3)), np.zeros((k, 2, 3)), np.full(k, 0.03), np.eye(3), 1.0,
                       np.zeros((3, 3)), np.zeros((3, 2)))
+    rows = k * NX_AUG
+    qp_terms(np.zeros((rows, NX_AUG)), np.zeros((rows, k * NU)), np.zeros(NX_AUG), np.zeros(rows),
+             np.ones(rows), np.arange(3, dtype=np.int64), 1e-6)
