@@ -8,10 +8,11 @@ fresh process per tree, base then working tree, so both see the same machine loa
 walks 3 s of flat ground (fixed mode, 1.5 m/s) and the optimized mode on ``--courses`` 6-stone
 courses from ``--seed`` (plans made in the process, not timed), timing per control tick: the
 controller's ``step`` (the tick without physics), the WBC update, the MPC update (build + solve,
-ticks that solved it), MuJoCo's step, the state read, the fall check and the log; and the closed
-loop's real-time factor. Then a cold ``afmpc plan`` (a new interpreter, import included) on the
-first course. The table gives the median over the rounds of each process's median (p99 for the
-p99 rows) and the ratio base / work (> 1: the working tree is faster).
+ticks that solved it) and its build alone (condensing: the QP's H, g, constraints), MuJoCo's step,
+the state read, the fall check and the log; and the closed loop's real-time factor. Then a cold
+``afmpc plan`` (a new interpreter, import included) on the first course. The table gives the
+median over the rounds of each process's median (p99 for the p99 rows) and the ratio base / work
+(> 1: the working tree is faster).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _MEASURE = r"""
 import json, sys, time
 import numpy as np
-from afmpc import controller, sim
+from afmpc import controller, mpc, sim
 from afmpc.episode import WalkOptions, run_walk
 from afmpc.terrain import generate_course
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
@@ -46,7 +47,8 @@ def timed(cls, name, label):
         return r
     setattr(cls, name, g)
 for cls, name in [(controller.LocomotionController, "step"), (sim.Simulator, "step"),
-                  (sim.Simulator, "state"), (sim.Simulator, "fall_reason"), (sim.Logger, "log")]:
+                  (sim.Simulator, "state"), (sim.Simulator, "fall_reason"), (sim.Logger, "log"),
+                  (mpc.Mpc, "build")]:
     timed(cls, name, f"{cls.__name__}.{name}")
 out = {}
 def walk(label, terrain, options, plan=None):
@@ -54,9 +56,9 @@ def walk(label, terrain, options, plan=None):
     _, ep = run_walk(terrain, options, plan=plan)
     log = ep.log
     ms = {k: 1e3 * np.array(v) for k, v in T.items()}
-    mpc = log["mpc_ms"][log["mpc_solved"] > 0]
+    mpc_ms = log["mpc_ms"][log["mpc_solved"] > 0]
     parts = {"tick (controller)": ms["LocomotionController.step"], "WBC update": log["wbc_ms"],
-             "MPC update": mpc, "physics (mj_step)": ms["Simulator.step"],
+             "MPC update": mpc_ms, "MPC build": ms["Mpc.build"], "physics (mj_step)": ms["Simulator.step"],
              "state read": ms["Simulator.state"], "fall check": ms["Simulator.fall_reason"],
              "log": ms["Logger.log"]}
     for k, v in parts.items():
