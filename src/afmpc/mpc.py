@@ -17,8 +17,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from afmpc.contact import ContactLimits, patch_cop_rows
-from afmpc.dynamics import NU, NX, NX_AUG, SrbParams, discrete_horizon_matrices, foot_input_index
+from afmpc.dynamics import (
+    NU,
+    NX,
+    NX_AUG,
+    SrbParams,
+    body_constants,
+    discrete_horizon_matrices,
+    foot_input_index,
+    skew,
+)
 from afmpc.errors import ConfigError, SolverError
+from afmpc.model import L_SELECT
 from afmpc.qp import QpSettings, QpSolver
 
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
@@ -38,6 +48,9 @@ class MpcConfig:
         eps_abs: the QP solver's absolute tolerance.
         max_iter: its iteration limit.
         qp_solver: "daqp" or "proxqp" (:class:`afmpc.qp.QpSettings`).
+        compiled: discretize and condense the horizon with the numba kernel
+            (:mod:`afmpc.mpc_compiled`, agrees with the NumPy reference to rounding); False: the
+            NumPy reference (:func:`afmpc.dynamics.discrete_horizon_matrices`, :func:`condense`).
     """
 
     horizon: int = 10
@@ -48,6 +61,7 @@ class MpcConfig:
     eps_abs: float = 1e-7
     max_iter: int = 1000
     qp_solver: str = "daqp"
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         if not 1 <= self.horizon <= 50:
@@ -159,6 +173,43 @@ class MpcSolution:
         return self.U[0]
 
 
+def condense(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """S_x (k*15, 15) and S_u (k*15, k*10) with X = S_x x_0 + S_u U (X stacks x_1..x_k).
+
+    Block row i of [S_x | S_u] is [A_i..A_0 | A_i..A_1 B_0, ..., A_i B_{i-1}, B_i, 0, ...]: A_i times
+    the block row above on its nonzero columns (one product a step instead of two full-width
+    ones; the zero columns to the right stay zero), written in place. Each entry is the same dot
+    product as in the plain recursion x_{i+1} = A_i x_i + B_i u_i, so the result is bitwise that
+    of :func:`condense_reference` (tests check it).
+    """
+    k = Ad.shape[0]
+    M = np.zeros((k * NX_AUG, NX_AUG + k * NU))  # [S_x | S_u]
+    np.matmul(Ad[0], np.eye(NX_AUG), out=M[:NX_AUG, :NX_AUG])  # A_0 @ I as the recursion (-0.0 kept)
+    M[:NX_AUG, NX_AUG : NX_AUG + NU] = Bd[0]
+    for i in range(1, k):
+        r0, c1 = i * NX_AUG, NX_AUG + i * NU
+        np.matmul(Ad[i], M[r0 - NX_AUG : r0, :c1], out=M[r0 : r0 + NX_AUG, :c1])
+        M[r0 : r0 + NX_AUG, c1 : c1 + NU] = Bd[i]
+    return np.ascontiguousarray(M[:, :NX_AUG]), np.ascontiguousarray(M[:, NX_AUG:])
+
+
+def condense_reference(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`condense` as the plain recursion over full block rows (the reference of its test)."""
+    k = Ad.shape[0]
+    Sx = np.empty((k * NX_AUG, NX_AUG))
+    Su = np.zeros((k * NX_AUG, k * NU))
+    prev_x = np.eye(NX_AUG)
+    prev_u = np.zeros((NX_AUG, k * NU))
+    for i in range(k):
+        rows = slice(i * NX_AUG, (i + 1) * NX_AUG)
+        prev_x = Ad[i] @ prev_x
+        prev_u = Ad[i] @ prev_u
+        prev_u[:, i * NU : (i + 1) * NU] = Bd[i]
+        Sx[rows] = prev_x
+        Su[rows] = prev_u
+    return Sx, Su
+
+
 class Mpc:
     """Adaptive-frequency MPC: ``solve(x0, horizon)`` once per sampling interval."""
 
@@ -173,6 +224,10 @@ class Mpc:
         # starts cold and replaces it (max_instances=1), as the MPC always did.
         self._solver = QpSolver(self.config.qp, 1)
         self._last: MpcSolution | None = None
+        if self.config.compiled:  # numba and the kernel load now, not in the first update
+            from afmpc import mpc_compiled
+
+            mpc_compiled.warm_up()
 
     def _pattern(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Decision-variable indices and the constraint block of a contact pattern (cached: a
@@ -202,32 +257,47 @@ class Mpc:
         x0_aug = np.concatenate([x0, cfg.srb.gravity])
         # Linearize each step about the reference (yaw, p_c): the lever arms p_n - p_c.
         x_lin = np.vstack([x0[None], horizon.x_ref[:-1]])
-        Ad, Bd = discrete_horizon_matrices(
-            x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
-        )
-        Sx = np.empty((k * NX_AUG, NX_AUG))
-        Su = np.zeros((k * NX_AUG, k * NU))
-        prev_x = np.eye(NX_AUG)
-        prev_u = np.zeros((NX_AUG, k * NU))
-        for i in range(k):
-            rows = slice(i * NX_AUG, (i + 1) * NX_AUG)
-            prev_x = Ad[i] @ prev_x
-            prev_u = Ad[i] @ prev_u
-            prev_u[:, i * NU : (i + 1) * NU] = Bd[i]
-            Sx[rows] = prev_x
-            Su[rows] = prev_u
+        if cfg.compiled:
+            Sx, Su = self._condensed_compiled(x_lin, horizon)
+        else:
+            Ad, Bd = discrete_horizon_matrices(
+                x_lin[:, 2], x_lin[:, 3:6], horizon.p_feet, horizon.dt, cfg.srb, horizon.com_offset
+            )
+            Sx, Su = condense(Ad, Bd)
         contact = np.asarray(horizon.contact, bool)
         active, C, lo, hi = self._pattern(contact)
         if horizon.cop is not None:
             stance = zip(*np.nonzero(contact), strict=True)
             C = patch_cop_rows(C, [(j, horizon.cop[i, n]) for j, (i, n) in enumerate(stance)])
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
-        Sz = Su[:, active]
-        QSz = self._q_bar[:, None] * Sz
-        H = 2.0 * (Sz.T @ QSz)
-        H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
-        g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
+        if cfg.compiled:
+            from afmpc import mpc_compiled  # loaded by __init__
+
+            H, g = mpc_compiled.qp_terms(Sx, Su, x0_aug, ref.ravel(), self._q_bar, active, cfg.r_weight)
+        else:
+            Sz = Su[:, active]
+            QSz = self._q_bar[:, None] * Sz
+            H = 2.0 * (Sz.T @ QSz)
+            H[np.diag_indices_from(H)] += 2.0 * cfg.r_weight
+            g = 2.0 * QSz.T @ (Sx @ x0_aug - ref.ravel())
         return MpcProblem(active=active, H=H, g=g, C=C, l=lo, u=hi, Sx=Sx, Su=Su, x0=x0_aug, horizon=horizon)
+
+    def _condensed_compiled(self, x_lin: np.ndarray, horizon: Horizon) -> tuple[np.ndarray, np.ndarray]:
+        """S_x, S_u by the compiled kernel (its arguments contiguous float64, as warmed up)."""
+        from afmpc import mpc_compiled  # loaded by __init__
+
+        srb = self.config.srb
+        I_inv_body, _ = body_constants(srb)
+        offset = horizon.com_offset
+        m_skew = np.zeros((3, 3)) if offset is None else srb.mass_kg * skew(np.asarray(offset, float))
+
+        def c(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a, dtype=float)
+
+        return mpc_compiled.condensed_horizon(
+            c(x_lin[:, 2]), c(x_lin[:, 3:6]), c(horizon.p_feet), c(horizon.dt), I_inv_body,
+            float(srb.mass_kg), m_skew, L_SELECT,
+        )
 
     def solve(self, x0: np.ndarray, horizon: Horizon) -> MpcSolution:
         """Build and solve; on a solver failure keep the last feasible plan (shifted by one step).
