@@ -21,6 +21,19 @@ import numpy as np
 NX_AUG, NU = 15, 10
 
 
+@numba.njit(cache=True, inline="always")
+def _mul3(A, B, out, transpose_a, transpose_b, scale):
+    """out = scale * op(A) op(B) for 3x3 arrays, op the transpose where asked."""
+    for a in range(3):
+        for b in range(3):
+            acc = 0.0
+            for j in range(3):
+                x = A[j, a] if transpose_a else A[a, j]
+                y = B[b, j] if transpose_b else B[j, b]
+                acc += x * y
+            out[a, b] = acc * scale
+
+
 @numba.njit(cache=True)
 def condensed_horizon(yaw, p_c, p_feet, dt, I_inv_body, mass, m_skew_offset, L_select):
     """S_x (k*15, 15) and S_u (k*15, k*10) of the horizon (the arguments of
@@ -38,30 +51,11 @@ def condensed_horizon(yaw, p_c, p_feet, dt, I_inv_body, mass, m_skew_offset, L_s
     for i in range(k):
         c, s, h, h2 = np.cos(yaw[i]), np.sin(yaw[i]), dt[i], 0.5 * dt[i] * dt[i]
         Rz[0, 0], Rz[0, 1], Rz[1, 0], Rz[1, 1], Rz[2, 2] = c, -s, s, c, 1.0
-        for a in range(3):  # I_inv = Rz I_inv_body Rz^T
-            for b in range(3):
-                acc = 0.0
-                for j in range(3):
-                    acc += Rz[a, j] * I_inv_body[j, b]
-                tmp[a, b] = acc
-        for a in range(3):
-            for b in range(3):
-                acc = 0.0
-                for j in range(3):
-                    acc += tmp[a, j] * Rz[b, j]
-                I_inv[a, b] = acc
-        for a in range(3):  # gravity's moment: Gw = I_inv m skew(offset), ThG = Rz^T Gw h2
-            for b in range(3):
-                acc = 0.0
-                for j in range(3):
-                    acc += I_inv[a, j] * m_skew_offset[j, b]
-                Gw[a, b] = acc
-        for a in range(3):
-            for b in range(3):
-                acc = 0.0
-                for j in range(3):
-                    acc += Rz[j, a] * Gw[j, b]
-                ThG[a, b] = acc * h2
+        _mul3(Rz, I_inv_body, tmp, False, False, 1.0)  # I_inv = Rz I_inv_body Rz^T
+        _mul3(tmp, Rz, I_inv, False, True, 1.0)
+        # gravity's moment: Gw = I_inv m skew(offset), ThG = Rz^T Gw h2
+        _mul3(I_inv, m_skew_offset, Gw, False, False, 1.0)
+        _mul3(Rz, Gw, ThG, True, False, h2)
         for n in range(2):  # B_omega: I_inv skew(r_n) for the forces, I_inv Rz L for the moments
             rx = p_feet[i, n, 0] - p_c[i, 0]
             ry = p_feet[i, n, 1] - p_c[i, 1]

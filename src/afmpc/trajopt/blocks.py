@@ -59,8 +59,8 @@ def _nonzero_function(name: str, inputs: list, expr: ca.SX) -> tuple[ca.Function
 class BlockDerivatives:
     """The NLP's derivative functions (:meth:`functions`) from its blocks and linear rows."""
 
-    def __init__(self, n_w: int, n_g: int, w: ca.MX, p: ca.MX) -> None:
-        self.n_w, self.n_g, self.w, self.p = n_w, n_g, w, p
+    def __init__(self, n_w: int, w: ca.MX, p: ca.MX) -> None:
+        self.n_w, self.w, self.p = n_w, w, p
         self.blocks: list[Block] = []
         self._linear: list[tuple[int, ca.DM]] = []  # (first row, constant Jacobian rows)
 
@@ -81,7 +81,8 @@ class BlockDerivatives:
 
     def functions(self, f: ca.MX, g: ca.MX) -> dict[str, ca.Function]:
         """IPOPT's ``grad_f``, ``jac_g`` and ``hess_lag`` for the NLP (f, g) built from the blocks."""
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.n_g)
+        n_g = g.shape[0]
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
         jac_rows, jac_cols, jac_vals = [], [], []
         hess_rows, hess_cols, hess_vals, hess_keep = [], [], [], []
         grad_idx, grad_vals = [], []
@@ -118,7 +119,7 @@ class BlockDerivatives:
             jac_rows.append(row + np.asarray(r, int))
             jac_cols.append(np.asarray(c, int))
             jac_vals.append(ca.MX(ca.DM(A.nonzeros())))
-        J = _assemble(self.n_g, self.n_w, jac_rows, jac_cols, jac_vals)
+        J = _assemble(n_g, self.n_w, jac_rows, jac_cols, jac_vals)
         H = _assemble(self.n_w, self.n_w, hess_rows, hess_cols, hess_vals, hess_keep)
         grad = _assemble(self.n_w, 1, grad_idx, [np.zeros_like(i) for i in grad_idx], grad_vals)
         w, p = self.w, self.p

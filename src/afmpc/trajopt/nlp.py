@@ -240,7 +240,6 @@ class TrajOptProblem:
         u_i = idx.u + NU * knots[None, :-1] + np.arange(NU)[:, None]
         dt_i = idx.dt + np.arange(S)
 
-        self._n_g = 0
         g: list = []
         lbg: list[np.ndarray] = []
         ubg: list[np.ndarray] = []
@@ -248,14 +247,16 @@ class TrajOptProblem:
         def add(expr, lo, hi) -> None:
             g.append(expr)
             m = expr.shape[0]
-            self._n_g += m
             lbg.append(np.broadcast_to(np.asarray(lo, float), (m,)).copy())
             ubg.append(np.broadcast_to(np.asarray(hi, float), (m,)).copy())
 
-        derivatives = BlockDerivatives(idx.size, 0, w, ref)
+        derivatives = BlockDerivatives(idx.size, w, ref)
+
+        def n_rows() -> int:  # rows of g so far: where the next block's rows start
+            return sum(r.size for r in lbg)
 
         def block(fn, z_index, params) -> tuple[ca.MX, ca.MX]:
-            return derivatives.add(Block(fn, z_index, params, self._n_g))
+            return derivatives.add(Block(fn, z_index, params, n_rows()))
 
         knot = knot_function(self.legs, o, self.params.mass_kg)
         knot_params = ca.vertcat(ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T)
@@ -305,7 +306,7 @@ class TrajOptProblem:
         linear = ca.vertcat(*linear)
         A = ca.Function("A", [w_sx], [ca.jacobian(linear, w_sx)])(np.zeros(idx.size))
         b = -np.asarray(ca.Function("b", [w_sx], [linear])(np.zeros(idx.size))).ravel()
-        add(derivatives.add_linear(self._n_g, A), b, b)
+        add(derivatives.add_linear(n_rows(), A), b, b)
 
         # eq. 6g at every touchdown (footholds P_l, l >= 1, land at knot K l), on the platforms too,
         # where along x it holds within a band. With the platform footholds left free the optimum
@@ -328,7 +329,6 @@ class TrajOptProblem:
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)
         g_all = ca.vertcat(*g)
-        derivatives.n_g = self._n_g
         nlp = {"x": w, "p": ref, "f": cost, "g": g_all}
         ipopt = {
             "print_level": 0,
