@@ -40,7 +40,13 @@ class SwingConfig:
         kp_foot: stiffness keeping the foot (roll, pitch, yaw) level and heading along the course
             [N m/rad]; roll is not controllable with 5 joints and is left free. Yaw is stiffer: the
             Cartesian force of eq. 16 also turns the hip-yaw joint, and a leg that yaws during its
-            swing throws the trunk's yaw.
+            swing throws the trunk's yaw. The PD of eq. 16 acts at the sole point, 4 cm below the
+            ankle axis, so its horizontal force also turns the ankle and the foot lands pitched
+            (median 0.12 rad at 1.5 m/s). Applying it at the ankle axis instead (the sole's target
+            carried up by the level foot, Jacobian v_sole + omega x r) kept the foot level (median
+            touchdown pitch 0.078/0.121/0.128 -> 0.032/0.042/0.080 rad at 1.0/1.5/2.0 m/s) but crossed
+            43 instead of 50 of 60 courses and the trunk pitched more (RMS 0.093 -> 0.122 rad at
+            1.5 m/s; seeds 9300-9319): not kept.
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
