@@ -111,7 +111,12 @@ class ContactLimits:
             sites); the ground's pitching moment on the robot is then -toe_m F_z <= M_y <= heel_m F_z.
         yaw_moment_arm_m: |M_z| <= mu * yaw_moment_arm_m * F_z: the yaw moment friction can give,
             here that of the line foot's two ends (toe and heel, 0.12 m apart) sliding sideways in
-            opposite directions, so half the foot length.
+            opposite directions, so half the foot length. MuJoCo's foot contact gives less: its
+            torsional friction, 0.02 m (the foot geom's), is all there is on a stone shorter than the
+            foot, and the WBC asked more than 0.02 F_z in 20-48 % of the stance ticks (stance feet
+            turned a median 0.02-0.05 rad, at most 0.2-0.4 rad, per contact). Limiting the MPC and the
+            WBC to 0.02 F_z (arm 0.04) crossed 27 instead of 30 of 45 courses (seeds 9320-9334 at
+            0.5/1.0/2.0 m/s: 1 vs 5, 13 vs 14, 13 vs 11): not kept.
         cop_margin: fraction of the toe and heel lengths the centre of pressure may use on a
             platform or flat ground; 1 allows it at the very edge, where any disturbance tips the
             foot.
