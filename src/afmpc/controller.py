@@ -19,7 +19,15 @@ from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
-from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
+from afmpc.swing import (
+    FootExtent,
+    SwingConfig,
+    clearance_shape,
+    nominal_obstacles,
+    swing_force,
+    swing_shape,
+    swing_trajectory,
+)
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
@@ -119,7 +127,14 @@ class LocomotionController:
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], np.ndarray] = {}
-        self._swing_vf: dict[tuple[int, int], tuple[float, float, float]] = {}  # each swing's shape
+        # each swing's shape: (vertical_fraction, rise_end, descend_start, apex height or None)
+        self._swing_vf: dict[tuple[int, int], tuple[float, float, float, float | None]] = {}
+        # the stones a swing clears (None: terrain unknown, the apex rule of swing_trajectory)
+        sw = self.config.swing
+        nominal = reference.nominal_terrain() if sw.clearance else None
+        self._obstacles = None if nominal is None else nominal_obstacles(nominal, sw.clear_z_m)
+        limits = self.config.mpc.limits
+        self._foot_extent = FootExtent(limits.toe_m + sw.clear_x_m, limits.heel_m + sw.clear_x_m)
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self.mpc_failures = 0
@@ -323,11 +338,20 @@ class LocomotionController:
                 sw = cfg.swing
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                    self._swing_vf[key] = swing_shape(sw, dist, T)
-                vf, rise_end, descend_start = self._swing_vf[key]
+                    vf, rise_end, descend_start = swing_shape(sw, dist, T)
+                    top = None
+                    if self._obstacles is not None:  # the apex and its timing clear the stones
+                        clear = clearance_shape(
+                            p0, p1, T, vf, self._obstacles, self._foot_extent, sw, sw.liftoff_back_m
+                        )
+                        if clear is not None:
+                            rise_end, descend_start, top = clear
+                    self._swing_vf[key] = (vf, rise_end, descend_start, top)
+                vf, rise_end, descend_start, top = self._swing_vf[key]
+                apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
                 out[foot] = swing_trajectory(
-                    p0, p1, T, phase.phase, sw.apex_m, vf,
-                    rise_end, descend_start, sw.quintic, sw.clear_z_m, sw.liftoff_back_m,
+                    p0, p1, T, phase.phase, apex, vf,
+                    rise_end, descend_start, sw.quintic, clear_z, sw.liftoff_back_m,
                 )
         return out
 

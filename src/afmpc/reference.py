@@ -19,6 +19,7 @@ from afmpc.dynamics import GRAVITY_MPS2
 from afmpc.gait import GaitSchedule
 from afmpc.model import RobotModel, rot_z
 from afmpc.swing import foothold
+from afmpc.terrain import Terrain
 from afmpc.types import BodyTarget, RobotState
 
 
@@ -48,6 +49,11 @@ class Reference(ABC):
         """Centre-of-pressure range of ``foot`` standing during step ``step_index`` of ``gait``,
         relative to its foot_center at ``foot_x`` (None: where planned); None: the whole foot (flat
         ground)."""
+        return None
+
+    def nominal_terrain(self) -> Terrain | None:
+        """The stones as the robot knows them (:meth:`afmpc.terrain.Terrain.nominal`), which the
+        swings clear; None: unknown (flat ground, or a policy mode that reads only a height)."""
         return None
 
     def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:

@@ -17,6 +17,7 @@ from afmpc.gait import GaitSchedule
 from afmpc.plan import Plan
 from afmpc.reference import Reference
 from afmpc.swing import foothold
+from afmpc.terrain import Terrain
 from afmpc.types import BodyTarget, RobotState
 
 #: A platform foothold keeps the whole line foot this far inside the platform's edges [m].
@@ -81,6 +82,7 @@ class PlanReference(Reference):
         self._t_td = np.array([s.t_start + s.duration for s in steps])
         # Stance foothold of each step on a stepping stone: (stone centre, planned foot centre, size).
         nominal = plan.terrain().nominal()
+        self._nominal = nominal
         self._stance_foot = [s.stance for s in steps]
         self._stance_stone: list[tuple[float, float, float] | None] = []
         for step in steps:
@@ -106,6 +108,10 @@ class PlanReference(Reference):
         self._t_end = plan.duration
         self._t_start = np.array([s.t_start for s in steps])
         self._duration = np.array([s.duration for s in steps])
+
+    def nominal_terrain(self) -> Terrain:
+        """The nominal map of the plan's course: the platforms, and the stepping stones' centres."""
+        return self._nominal
 
     def plan_time(self, t: float, gait: GaitSchedule) -> float:
         """Plan time at controller time t: within a step, the same phase of the planned step (the
