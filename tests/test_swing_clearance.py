@@ -137,3 +137,21 @@ def test_nominal_obstacles_keep_the_platforms_and_raise_the_stones_by_the_error(
     assert obs[1].top_m == pytest.approx(ERROR)  # the nominal top (the platform's) + the error
     assert obs[1].x_max - obs[1].x_min == pytest.approx(0.07)  # the nominal size, not the true
     assert obs[2] == Obstacle(1.1, 2.1, 0.0)
+
+
+@pytest.mark.parametrize("duration, kept", [(0.4, True), (0.22, True), (0.1, False)])
+def test_the_rule_is_kept_where_it_clears(duration, kept) -> None:
+    """With the rule's shape given, a slow swing keeps it (its sole clears a +5 cm stone by 3 cm)
+    and a 0.1 s one, whose foot is low over the landing stone, gets a clearing one instead."""
+    config = SwingConfig(clear_margin_m=0.025)
+    p0, p1 = SWINGS[0]
+    dist = float(np.linalg.norm(p1[:2] - p0[:2])) + config.liftoff_back_m
+    vf, rise_end, descend_start = swing_shape(config, dist, duration)
+    out = clearance_shape(p0, p1, duration, vf, OBSTACLES, FOOT, config, config.liftoff_back_m,
+                          (rise_end, descend_start))
+    rule_top = max(p0[2], p1[2], config.clear_z_m) + config.apex_m
+    assert (out == (rise_end, descend_start, rule_top)) is kept
+    s = np.linspace(vf, 1.0 - vf, 2001)
+    p = _path(p0, p1, duration, out[:2], vf, out[2], s)
+    over = (p[:, 0] + FOOT.ahead_m >= STONE_B.x_min) & (p[:, 0] - FOOT.behind_m <= STONE_B.x_max)
+    assert np.all(p[over, 2] >= STONE_B.top_m + config.clear_margin_m - 1e-9)

@@ -341,8 +341,10 @@ class LocomotionController:
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
                     top = None
                     if self._obstacles is not None:  # the apex and its timing clear the stones
+                        rule = (rise_end, descend_start) if sw.clearance_keeps_rule else None
                         clear = clearance_shape(
-                            p0, p1, T, vf, self._obstacles, self._foot_extent, sw, sw.liftoff_back_m
+                            p0, p1, T, vf, self._obstacles, self._foot_extent, sw, sw.liftoff_back_m,
+                            rule,
                         )
                         if clear is not None:
                             rise_end, descend_start, top = clear

@@ -100,7 +100,20 @@ class SwingConfig:
             map), each swing's rise_end, descend_start and apex come from the stones between its
             lift-off and touchdown points (``clearance_shape``): the gentlest vertical motion whose
             sole clears every stone edge by clear_margin_m, no higher than the apex rule above;
-            the rule itself where no such motion exists. Off: the rule always.
+            the rule itself where no such motion exists. Off by default: it measured worse.
+            The rule already keeps the toe and heel (widened by clear_x_m) 3.0 cm above a +5 cm
+            stone on the 0.22-0.4 s swings of 0.5-1.0 m/s (analytic layouts: stones 0.15-0.3 m
+            apart, 0.3-0.6 m steps), 1.4-3.0 cm at 0.15 s, and -4.4 to +0.3 cm at 0.1 s (2 m/s,
+            over the landing stone as the horizontal motion ends); the calf/thigh contacts at
+            0.5 m/s are falls, not edges caught (the trunk 6-26 cm low, 12 of 15 after the CoM
+            turned back; seeds 9100-9139). Seeds 9100-9119, base -> on: 0.5 m/s 2 -> 1 of 20;
+            1.0 m/s see the commit; check seeds 9140-9147: 1.5 m/s 7 -> 7 of 8, 2.0 m/s 6 -> 4
+            of 8 (forward pitch falls: the foot held high over the landing stone comes down late).
+        clearance_keeps_rule: with clearance, keep the rule's swing where it clears (by
+            clear_margin_m), so only the fast swings change. With clear_margin_m 0.025 (0.03 is
+            the rule's own clearance at 0.5-1.0 m/s) it changed nothing at those speeds on the
+            analytic layouts; check seeds 9140-9147: 1.5 m/s 7 -> 5 of 8 (touchdowns missing a
+            stone top), 2.0 m/s 6 -> 4 of 8.
         clear_margin_m: height the sole keeps above the highest top a stone it passes over may
             have (nominal + clear_z_m) [m]; it covers the swing foot's tracking lag in z.
         clear_x_m: the sole's toe and heel points are widened by this along x [m]: 0.015 for a
@@ -125,7 +138,8 @@ class SwingConfig:
     liftoff_back_m: float = 0.02
     accel_max_mps2: float | None = 500.0
     shape_period_s: float | None = 0.2
-    clearance: bool = True
+    clearance: bool = False
+    clearance_keeps_rule: bool = False
     clear_margin_m: float = 0.03
     clear_x_m: float = 0.025
     lift_min_m: float = 0.04
@@ -332,11 +346,14 @@ def clearance_shape(
     foot: FootExtent,
     config: SwingConfig,
     back_m: float = 0.0,
+    rule: tuple[float, float] | None = None,
 ) -> tuple[float, float, float] | None:
     """(rise_end, descend_start, apex height [m]) of the gentlest swing from ``p0`` to ``p1`` over
     ``duration_s`` (horizontal motion between ``vertical_fraction`` and 1 - it, see
     :func:`swing_trajectory`) whose sole clears every obstacle by ``config.clear_margin_m``
     (:func:`clearance_requirement`); None if no candidate does within the apex rule's height.
+    ``rule``: (rise_end, descend_start) of the apex rule's swing (``swing_shape``), returned with
+    the rule's apex where that swing clears (see ``SwingConfig.clearance_keeps_rule``).
 
     Each candidate (rise_end, descend_start) of the grids gets its lowest clearing apex
     (:func:`clearance_apex`), at least ``config.lift_min_m`` above the higher end point; of those
@@ -355,13 +372,18 @@ def clearance_shape(
     s, need = clearance_requirement(p0, p1, vertical_fraction, obstacles, foot, config, back_m)
     z0, z1 = float(np.asarray(p0)[2]), float(np.asarray(p1)[2])
     base = max(z0, z1)
+    top_rule = max(base, config.clear_z_m) + config.apex_m
+    if rule is not None:  # the rule's swing where it clears
+        need_rule = clearance_apex(z0, z1, s, need, np.array([rule[0]]), np.array([rule[1]]), config.quintic)
+        if need_rule[0, 0] <= top_rule:
+            return float(rule[0]), float(rule[1]), float(top_rule)
     r, d = RISE_END_GRID, DESCEND_START_GRID
     z = np.maximum(clearance_apex(z0, z1, s, need, r, d, config.quintic), base + config.lift_min_m)
     c = _PEAK_ACC[config.quintic]
     rise = c * (z - z0) / (r[:, None] * duration_s) ** 2
     fall = c * (z - z1) / ((1.0 - d[None, :]) * duration_s) ** 2
     peak, total = np.maximum(rise, fall), rise + fall
-    ok = z <= max(base, config.clear_z_m) + config.apex_m
+    ok = z <= top_rule
     if not ok.any():
         return None
     # the gentlest; of equal peaks the gentler other end, then the lowest
