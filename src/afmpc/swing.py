@@ -106,14 +106,15 @@ class SwingConfig:
             apart, 0.3-0.6 m steps), 1.4-3.0 cm at 0.15 s, and -4.4 to +0.3 cm at 0.1 s (2 m/s,
             over the landing stone as the horizontal motion ends); the calf/thigh contacts at
             0.5 m/s are falls, not edges caught (the trunk 6-26 cm low, 12 of 15 after the CoM
-            turned back; seeds 9100-9139). Seeds 9100-9119, base -> on: 0.5 m/s 2 -> 1 of 20;
-            1.0 m/s see the commit; check seeds 9140-9147: 1.5 m/s 7 -> 7 of 8, 2.0 m/s 6 -> 4
-            of 8 (forward pitch falls: the foot held high over the landing stone comes down late).
+            turned back; seeds 9100-9139). Seeds 9100-9119, base -> on: 0.5 m/s 2 -> 1 of 20,
+            1.0 m/s 19 -> 16 of 20 (2 touchdowns missing a stone top); check seeds 9140-9149:
+            1.5 m/s 9 -> 8 of 10, 2.0 m/s 7 -> 6 of 10 (forward pitch falls: the foot held high
+            over the landing stone comes down late).
         clearance_keeps_rule: with clearance, keep the rule's swing where it clears (by
             clear_margin_m), so only the fast swings change. With clear_margin_m 0.025 (0.03 is
             the rule's own clearance at 0.5-1.0 m/s) it changed nothing at those speeds on the
-            analytic layouts; check seeds 9140-9147: 1.5 m/s 7 -> 5 of 8 (touchdowns missing a
-            stone top), 2.0 m/s 6 -> 4 of 8.
+            analytic layouts; check seeds 9140-9149: 1.5 m/s 9 -> 7 of 10 (touchdowns missing a
+            stone top), 2.0 m/s 7 -> 6 of 10.
         clear_margin_m: height the sole keeps above the highest top a stone it passes over may
             have (nominal + clear_z_m) [m]; it covers the swing foot's tracking lag in z.
         clear_x_m: the sole's toe and heel points are widened by this along x [m]: 0.015 for a
