@@ -31,12 +31,12 @@ def record(walks: dict[str, tuple]) -> list[dict]:
     solve = qp_module.QpSolver.solve
     current = {"walk": ""}
 
-    def recording(self, key, H, g, A, b, C, lo, hi, *, same_cost=False):
+    def recording(self, key, H, g, A, b, C, lo, hi, *, same_cost=False, stacked=None):
         owner = "wbc" if isinstance(key, tuple) else "mpc"
         data = {k: None if a is None else np.array(a, float) for k, a in
                 zip(("H", "g", "A", "b", "C", "lo", "hi"), (H, g, A, b, C, lo, hi), strict=True)}
         qps.append({"walk": current["walk"], "owner": owner, "key": key, "same_cost": same_cost, **data})
-        return solve(self, key, H, g, A, b, C, lo, hi, same_cost=same_cost)
+        return solve(self, key, H, g, A, b, C, lo, hi, same_cost=same_cost, stacked=stacked)
 
     qp_module.QpSolver.solve = recording
     try:

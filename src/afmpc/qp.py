@@ -198,15 +198,18 @@ class QpSolver:
         hi: np.ndarray,
         *,
         same_cost: bool = False,
+        stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> QpSolution:
         """Solve with the instance of ``key``, warm-started from its previous result when it exists
         and has the same dimensions; ``A``, ``b`` None: no equality rows.
 
         ``same_cost``: H and g equal those of the key's previous solve (the WBC's relaxation cost
         is fixed per stance pattern), so a warm-started update does not re-send them to the solver.
+        ``stacked``: the same rows already stacked, ([A; C], [b; hi], [b; lo]), which DAQP takes as
+        they are (C-ordered float arrays).
         """
         if self.settings.solver == "daqp":
-            return self._solve_daqp(H, g, A, b, C, lo, hi)
+            return self._solve_daqp(H, g, A, b, C, lo, hi, stacked)
         t0 = time.perf_counter()
         dims = (H.shape[0], 0 if A is None else A.shape[0], C.shape[0])
         entry = self._qps.get(key)
@@ -247,11 +250,15 @@ class QpSolver:
         C: np.ndarray,
         lo: np.ndarray,
         hi: np.ndarray,
+        stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> QpSolution:
-        """One cold DAQP solve, the equality rows stacked above the inequalities."""
+        """One cold DAQP solve, the equality rows stacked above the inequalities (``stacked``: as
+        :meth:`solve`)."""
         t0 = time.perf_counter()
         n_eq = 0 if A is None else A.shape[0]
-        if n_eq:
+        if stacked is not None:
+            rows, upper, lower = stacked
+        elif n_eq:
             rows, upper, lower = np.concatenate([A, C]), np.concatenate([b, hi]), np.concatenate([b, lo])
         else:
             rows, upper, lower = C, hi, lo

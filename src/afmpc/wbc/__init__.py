@@ -83,6 +83,8 @@ class Wbc:
         cfg = self.config
         self._kp_pos, self._kd_pos = np.array(cfg.kp_pos), np.array(cfg.kd_pos)
         self._kp_ori, self._kd_ori = np.array(cfg.kp_ori), np.array(cfg.kd_ori)
+        # the compiled kernel's gains argument: kp_pos, kd_pos, kp_ori, kd_ori (4, 3)
+        self._gains = np.array([self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori], float)
         self._contact_limit = ContactForceLimit(cfg.limits)  # its rows also feed the compiled build
         self.limits: tuple[Limit, ...] = (self._contact_limit, TorqueLimit(robot.tau_max))
         # One warm-started QP per stance pattern and size: left and right single support have the
@@ -138,44 +140,52 @@ class Wbc:
         With ``WbcConfig.compiled`` and no swing feedforward the compiled kernel builds it
         (:mod:`afmpc.wbc.compiled`); otherwise, or should its Cholesky factor fail, the NumPy
         reference below."""
-        s = TickState.of(self.robot, q, v)
         stance = tuple(n for n in range(2) if contact[n])
         pattern = self._pattern(stance)
         if self.config.compiled and not swing_acc:
-            prob = self._build_compiled(s, stance, pattern, u, target, cop)
+            prob = self._build_compiled(v, stance, pattern, u, target, cop)
             if prob is not None:
                 return prob
+        s = TickState.of(self.robot, q, v)
         qdd_cmd = prioritized_acceleration(self.tasks(stance, target, swing_acc), s, self.config.damping)
         terms = StanceTerms.of(s, stance, pattern.u_idx, pattern.joints, u, qdd_cmd, cop)
         return build_qp(s, terms, pattern.H, self.limits, qdd_cmd)
 
     def _build_compiled(
-        self, s: TickState, stance: tuple[int, ...], pattern: _Pattern, u: np.ndarray, target: BodyTarget,
+        self, v: np.ndarray, stance: tuple[int, ...], pattern: _Pattern, u: np.ndarray, target: BodyTarget,
         cop: np.ndarray | None,
     ) -> WbcProblem | None:
-        """:meth:`build` by the compiled kernel (None: its Cholesky factor failed)."""
+        """:meth:`build` by the compiled kernel (None: its Cholesky factor failed), from the model's
+        terms as :meth:`TickState.of` reads them (the kernel forms the stance feet's contact rows)."""
         from afmpc.wbc import compiled  # loaded by __init__
 
+        robot = self.robot
+        R, p = robot.trunk_pose()
+        yaw = np.arctan2(R[1, 0], R[0, 0])  # as TickState.of and RobotModel.contact_jacobians
+        M = robot.mass_matrix()
         rows, rows_lo, rows_hi = self._contact_limit.foot_block
-        e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ s.R.T)  # as BodyOrientationTask's
+        e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ R.T)  # as BodyOrientationTask's
         has_cop = cop is not None and bool(stance)
         # C-ordered arrays throughout (Pinocchio's M and R are column-major): the types warm_up
         # compiled for, so no tick waits for another specialization
         c = np.ascontiguousarray
-        ok, qdd, Jst, u_st, _, rhs, A, b, C, lo, hi = compiled.build(
-            c(s.M), c(s.M_inv), c(s.h), c(s.R), c(s.p), c(s.v), c(s.Jc), pattern.feet, c(u, float),
+        ok, out = compiled.build(
+            c(M), c(robot.mass_matrix_inverse()), robot.nonlinear_effects(), c(R), c(p), c(v),
+            robot.foot_jacobians(), float(np.cos(yaw)), float(np.sin(yaw)), pattern.feet, c(u, float),
             c(target.p, float), c(target.v, float), c(target.a, float), e_ori, c(target.omega, float),
-            self._kp_pos, self._kd_pos, self._kp_ori, self._kd_ori, float(self.config.kd_foot_pitch),
-            float(self.config.damping), rows, rows_lo, rows_hi,
-            c(cop, float) if has_cop else _NO_COP, has_cop, self.robot.tau_max,
+            self._gains, float(self.config.kd_foot_pitch), float(self.config.damping), rows, rows_lo,
+            rows_hi, c(cop, float) if has_cop else _NO_COP, has_cop, robot.tau_max,
         )
         if not ok:
             return None
+        rows_all, upper, lower, qdd, Jst, u_st, rhs = compiled.layout(out, len(stance))
         n = NV + pattern.u_idx.size
         terms = StanceTerms(stance, pattern.u_idx, pattern.joints, Jst, u, u_st, rhs, cop, n)
-        key = (stance, (n, N_BASE, C.shape[0]))
+        key = (stance, (n, N_BASE, rows_all.shape[0] - N_BASE))
         return WbcProblem(
-            pattern.H, np.zeros(n), A, b, C, lo, hi, key=key, qdd_cmd=qdd, terms=terms, M=s.M.copy()
+            pattern.H, np.zeros(n), rows_all[:N_BASE], upper[:N_BASE], rows_all[N_BASE:], lower[N_BASE:],
+            upper[N_BASE:], key=key, qdd_cmd=qdd, terms=terms, M=M.copy(),
+            stacked=(rows_all, upper, lower),
         )
 
     def solve(
@@ -195,7 +205,8 @@ class Wbc:
         prob = self.build(q, v, contact, u, target, swing_acc, cop)
         # H (per stance pattern) and g = 0 never change under a key (the key includes the pattern)
         sol = self._solver.solve(
-            prob.key, prob.H, prob.g, prob.A, prob.b, prob.C, prob.l, prob.u, same_cost=True
+            prob.key, prob.H, prob.g, prob.A, prob.b, prob.C, prob.l, prob.u, same_cost=True,
+            stacked=prob.stacked,
         )
         z = sol.x if sol.found else np.zeros(prob.terms.n)  # failure: the unrelaxed MPC input
         tau = prob.torques(z)

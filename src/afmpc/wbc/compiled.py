@@ -84,20 +84,34 @@ def dc_pinv(J, M_inv, damping):
     return X.T.copy(), True
 
 @numba.njit(cache=True)
-def build(M, M_inv, h, R, p, v, Jc, feet, u, p_ref, v_ref, a_ref, e_ori, omega_ref,
-          kp_pos, kd_pos, kp_ori, kd_ori, kd_pitch, damping, rows, lo_u, hi_u, cop, has_cop, tau_max):
+def build(M, M_inv, h, R, p, v, J, cos_yaw, sin_yaw, feet, u, p_ref, v_ref, a_ref, e_ori, omega_ref,
+          gains, kd_pitch, damping, rows, lo_u, hi_u, cop, has_cop, tau_max):
+    """The tick's QP in one flat array (see :func:`layout`): the contact rows of the stance feet from
+    their frame Jacobians ``J`` (2, 6, 16) as :meth:`afmpc.model.RobotModel.contact_jacobians` forms
+    them, then the task stack and the QP. ``gains`` (4, 3): kp_pos, kd_pos, kp_ori, kd_ori.
+
+    One array out, not eleven: numba boxes each returned array (~0.7 us apiece)."""
     ns = feet.shape[0]
     n_u = N_INPUT * ns
     n = NV + n_u
+    m1 = N_ROWS * ns
+    m = N_BASE + m1 + n_u
+    out = np.empty(m * n + 2 * m + NV + n_u * NV + n_u + NV)
     Jst = np.zeros((n_u, NV))
     u_st = np.zeros(n_u)
     joints = np.zeros(N_INPUT * ns, np.int64)
     for k in range(ns):
         f = feet[k]
+        for t in range(NV):  # the contact Jacobian's rows: linear (world), then about the yaw frame's y, z
+            Jst[N_INPUT * k, t] = J[f, 0, t]
+            Jst[N_INPUT * k + 1, t] = J[f, 1, t]
+            Jst[N_INPUT * k + 2, t] = J[f, 2, t]
+            Jst[N_INPUT * k + 3, t] = -sin_yaw * J[f, 3, t] + cos_yaw * J[f, 4, t]
+            Jst[N_INPUT * k + 4, t] = J[f, 5, t]
         for r in range(N_INPUT):
-            Jst[N_INPUT * k + r] = Jc[f, r]
             u_st[N_INPUT * k + r] = u[3 * f + r] if r < 3 else u[6 + 2 * f + r - 3]
             joints[N_INPUT * k + r] = N_BASE + N_INPUT * f + r
+    kp_pos, kd_pos, kp_ori, kd_ori = gains[0], gains[1], gains[2], gains[3]
     # level 2's task: trunk CoM (eq. 11, bias R (omega x v)) and orientation, world frame
     vb, wb = v[0:3], v[3:6]
     cross = np.array([wb[1] * vb[2] - wb[2] * vb[1], wb[2] * vb[0] - wb[0] * vb[2],
@@ -135,23 +149,22 @@ def build(M, M_inv, h, R, p, v, Jc, feet, u, p_ref, v_ref, a_ref, e_ori, omega_r
         J_bar2, ok = dc_pinv(J2, M_inv, damping)
         qdd = matvec(J_bar2, a2)
     rhs = matvec(M, qdd) + h - matvec(Jst.T.copy(), u_st)
+    # the rows [A; C] (m, n) and their bounds [b; hi], [b; lo], as DAQP takes them
+    C = out[: m * n].reshape(m, n)
+    C[:] = 0.0
+    hi = out[m * n : m * n + m]
+    lo = out[m * n + m : m * n + 2 * m]
     # eq. 13a: floating-base rows of eq. 14
-    A = np.zeros((N_BASE, n))
-    b = np.zeros(N_BASE)
     for i in range(N_BASE):
-        A[i, :NV] = M[i]
+        C[i, :NV] = M[i]
         for j in range(n_u):
-            A[i, NV + j] = -Jst[j, i]
-        b[i] = -rhs[i]
+            C[i, NV + j] = -Jst[j, i]
+        hi[i] = -rhs[i]
+        lo[i] = -rhs[i]
     # eq. 13b: each stance foot's relaxed input inside its contact limits (CoP range patched)
-    m1 = N_ROWS * ns
-    m = m1 + n_u
-    C = np.zeros((m, n))
-    lo = np.zeros(m)
-    hi = np.zeros(m)
     for k in range(ns):
         for r in range(N_ROWS):
-            i = N_ROWS * k + r
+            i = N_BASE + N_ROWS * k + r
             for c in range(N_INPUT):
                 coef = rows[r, c]
                 if has_cop and c == COL_FZ and r == ROW_COP_TOE:
@@ -166,14 +179,33 @@ def build(M, M_inv, h, R, p, v, Jc, feet, u, p_ref, v_ref, a_ref, e_ori, omega_r
             hi[i] = hi_u[r] - acc
     # eq. 13c: the stance legs' torques rhs_j + M_j dqdd - J_c,j^T du within their limits
     for jj in range(n_u):
-        i = m1 + jj
+        i = N_BASE + m1 + jj
         q = joints[jj]
         C[i, :NV] = M[q]
         for j in range(n_u):
             C[i, NV + j] = -Jst[j, q]
         lo[i] = -tau_max[q - N_BASE] - rhs[q]
         hi[i] = tau_max[q - N_BASE] - rhs[q]
-    return ok, qdd, Jst, u_st, joints, rhs, A, b, C, lo, hi
+    o = m * n + 2 * m
+    out[o : o + NV] = qdd
+    out[o + NV : o + NV + n_u * NV] = Jst.ravel()
+    out[o + NV + n_u * NV : o + NV + n_u * NV + n_u] = u_st
+    out[o + NV + n_u * NV + n_u :] = rhs
+    return ok, out
+
+
+def layout(out: np.ndarray, n_stance: int) -> tuple[np.ndarray, ...]:
+    """Views of :func:`build`'s array: rows [A; C] (m, n), upper [b; hi], lower [b; lo] (m,), qdd
+    (16,), J_st (5 per foot, 16), u_st (5 per foot), rhs (16,)."""
+    n_u = N_INPUT * n_stance
+    n = NV + n_u
+    m = N_BASE + N_ROWS * n_stance + n_u
+    o = m * n + 2 * m
+    return (
+        out[: m * n].reshape(m, n), out[m * n : m * n + m], out[m * n + m : o], out[o : o + NV],
+        out[o + NV : o + NV + n_u * NV].reshape(n_u, NV), out[o + NV + n_u * NV : o + NV + n_u * NV + n_u],
+        out[o + NV + n_u * NV + n_u :],
+    )
 
 
 def warm_up() -> None:
@@ -182,8 +214,9 @@ def warm_up() -> None:
     compile)."""
     z3, z16 = np.zeros(3), np.zeros(16)
     build(
-        np.eye(NV), np.eye(NV), z16, np.eye(3), z3, z16, np.zeros((2, N_INPUT, NV)), np.zeros(1, np.int64),
-        np.zeros(10), z3, z3, z3, z3, z3, z3, z3, z3, z3, 0.0, 1e-8, np.zeros((N_ROWS, N_INPUT)),
+        np.eye(NV), np.eye(NV), z16, np.eye(3), z3, z16, np.zeros((2, 6, NV)), 1.0, 0.0,
+        np.zeros(1, np.int64),
+        np.zeros(10), z3, z3, z3, z3, z3, np.zeros((4, 3)), 0.0, 1e-8, np.zeros((N_ROWS, N_INPUT)),
         np.zeros(N_ROWS), np.zeros(N_ROWS), np.zeros((2, 2)), False, np.ones(10),
     )
 

@@ -76,6 +76,9 @@ class WbcProblem:
         terms: the stance feet and eq. 14 at zero relaxation.
         M: the mass matrix (16, 16) of the tick (a copy: the model's is overwritten by its next
             update, and a problem may be inspected later).
+        stacked: the rows [A; C] with their upper [b; u] and lower [b; l] bounds as one set of
+            arrays, when the build formed them so (A, b, C, l, u are then views of them): the QP
+            solver takes them as they are instead of stacking them again.
     """
 
     H: np.ndarray
@@ -89,6 +92,7 @@ class WbcProblem:
     qdd_cmd: np.ndarray
     terms: StanceTerms
     M: np.ndarray
+    stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dqdd (16,), du (5 per stance foot)) of z."""
