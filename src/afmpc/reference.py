@@ -149,20 +149,34 @@ class SpeedProfile:
     start_s: float = 0.0
     ramp_s: float = 1.0
 
-    def speed(self, t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, float)
-        if self.ramp_s <= 0.0:
-            return np.where(t >= self.start_s, self.speed_mps, 0.0)
-        return self.speed_mps * np.clip((t - self.start_s) / self.ramp_s, 0.0, 1.0)
+    def speed(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Commanded speed at time t [m/s] (a float for a float, an array for an array)."""
+        return self._per_time(self._speed, t)
 
-    def distance(self, t: np.ndarray) -> np.ndarray:
-        """Distance covered by the command from time 0 to t [m]."""
+    def distance(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Distance covered by the command from time 0 to t [m] (as :meth:`speed`)."""
+        return self._per_time(self._distance, t)
+
+    @staticmethod
+    def _per_time(f: Callable[[float], float], t: float | np.ndarray) -> float | np.ndarray:
+        # Python floats, one time at a time: the loop asks for one time a tick (ten per MPC
+        # update), where numpy's per-call overhead (np.clip alone ~5 us) is ten times the arithmetic
+        if isinstance(t, float):
+            return f(t)
         t = np.asarray(t, float)
-        tr = np.clip(t - self.start_s, 0.0, None)
+        return np.array([f(ti) for ti in t.ravel().tolist()]).reshape(t.shape)
+
+    def _speed(self, t: float) -> float:
+        if self.ramp_s <= 0.0:
+            return self.speed_mps if t >= self.start_s else 0.0
+        return self.speed_mps * min(max((t - self.start_s) / self.ramp_s, 0.0), 1.0)
+
+    def _distance(self, t: float) -> float:
+        tr = max(t - self.start_s, 0.0)
         if self.ramp_s <= 0.0:
             return self.speed_mps * tr
-        ramp = np.minimum(tr, self.ramp_s)
-        return self.speed_mps * (0.5 * ramp**2 / self.ramp_s + np.maximum(tr - self.ramp_s, 0.0))
+        ramp = min(tr, self.ramp_s)
+        return self.speed_mps * (0.5 * (ramp * ramp) / self.ramp_s + max(tr - self.ramp_s, 0.0))
 
 
 class VelocityReference(Reference):
@@ -202,18 +216,24 @@ class VelocityReference(Reference):
 
     def _p_ref(self, t: np.ndarray, state: RobotState) -> np.ndarray:
         p = np.empty((len(t), 3))
-        p[:, 0] = self.p0[0] + self.profile.distance(t)
+        p[:, 0] = self._x_ref_at(t, state)
         p[:, 1] = self.p0[1]
         p[:, 2] = self.p0[2]
-        lead = self.max_lead_m
-        now = self.p0[0] + float(self.profile.distance(state.t))
-        shift = np.clip(state.x[3] - now, -lead, lead) - (state.x[3] - now)
-        p[:, 0] -= shift  # keep the reference within max_lead of the robot
         return p
 
+    def _x_ref_at(self, t: float | np.ndarray, state: RobotState) -> float | np.ndarray:
+        """The reference's x at time(s) t: the command's distance, kept within ``max_lead_m`` of
+        the robot (so a robot that falls behind is not yanked forward)."""
+        lead = self.max_lead_m
+        x0 = float(self.p0[0])
+        now = x0 + self.profile.distance(float(state.t))
+        ahead = float(state.x[3]) - now
+        shift = min(max(ahead, -lead), lead) - ahead
+        return x0 + self.profile.distance(t) - shift
+
     def body(self, t: float, state: RobotState, gait: GaitSchedule) -> BodyTarget:
-        p = self._p_ref(np.array([t]), state)[0]
-        v = np.array([float(self.profile.speed(t)), 0.0, 0.0])
+        p = np.array([self._x_ref_at(float(t), state), self.p0[1], self.p0[2]])
+        v = np.array([self.profile.speed(float(t)), 0.0, 0.0])
         return BodyTarget(p=p, v=v)
 
     def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
@@ -233,7 +253,7 @@ class VelocityReference(Reference):
         phase = sched.phase_at(state.t)
         yaw = state.x[2]
         offset = rot_z(yaw) @ self._hip_offset[foot]
-        v_des = np.array([float(self.profile.speed(t_td)), 0.0])
+        v_des = np.array([self.profile.speed(float(t_td)), 0.0])
         if step_index <= phase.step_index:
             # The current swing: hip where it will be at touchdown, at the measured speed.
             remaining = max(t_td - state.t, 0.0)
@@ -242,11 +262,11 @@ class VelocityReference(Reference):
             xy = foothold(p_hip, v, v_des, t_stance, t_prev, self.feedback_gain_s)
         else:
             # Later steps (MPC prediction): the reference body at that touchdown.
-            p = self._p_ref(np.array([t_td]), state)[0]
-            xy = foothold(p[:2] + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s)
+            p = np.array([self._x_ref_at(float(t_td), state), self.p0[1]])
+            xy = foothold(p + offset[:2], v_des, v_des, t_stance, t_prev, self.feedback_gain_s)
         if self.accel_feedforward:
             # LIP: xdd = omega^2 (x - p): to follow the command's mean acceleration over the next
             # stance the foot lands a_des / omega^2 behind the neutral point.
-            a_des = float(self.profile.speed(t_td + t_stance) - self.profile.speed(t_td)) / t_stance
+            a_des = (self.profile.speed(float(t_td + t_stance)) - self.profile.speed(float(t_td))) / t_stance
             xy[0] += -a_des / self._omega2
         return np.array([xy[0], xy[1], self.ground_height(xy[0])])
