@@ -161,6 +161,7 @@ class QpSolver:
         self.settings = settings
         self.max_instances = max_instances
         self._qps: dict[Hashable, tuple[proxsuite.proxqp.dense.QP, tuple[int, int, int]]] = {}
+        self._daqp_sense: dict[tuple[int, int], np.ndarray] = {}  # DAQP's row flags per (rows, equalities)
 
     @property
     def keys(self) -> tuple[Hashable, ...]:
@@ -266,8 +267,10 @@ class QpSolver:
         contiguous = np.ascontiguousarray
         H, g, rows = contiguous(H, float), contiguous(g, float), contiguous(rows, float)
         upper, lower = contiguous(upper, float), contiguous(lower, float)
-        sense = np.zeros(rows.shape[0], dtype=np.int32)
-        sense[:n_eq] = _DAQP_EQUALITY
+        sense = self._daqp_sense.get((rows.shape[0], n_eq))
+        if sense is None:  # DAQP copies it and never writes it: one per size is enough
+            sense = self._daqp_sense[rows.shape[0], n_eq] = np.zeros(rows.shape[0], dtype=np.int32)
+            sense[:n_eq] = _DAQP_EQUALITY
         x, _, flag, info = daqp.solve(
             H, g, rows, upper, lower, sense,
             primal_tol=self.settings.eps_abs, iter_limit=self.settings.max_iter,
