@@ -138,6 +138,7 @@ class LocomotionController:
         k = contact.shape[0]
         out = np.empty((k, 2, 3))
         phase_now = self.schedule.phase_at(state.t)
+        footholds: dict[tuple[int, int], np.ndarray] = {}  # a landing is asked for by every sample after it
         for n in range(k):
             j = self.schedule.sample(i0 + n).step_index
             for foot in range(2):
@@ -148,7 +149,11 @@ class LocomotionController:
                 if landing is None:
                     out[n, foot] = p_feet_now[foot]  # down now (or swinging: no input)
                 else:
-                    out[n, foot] = self.reference.foothold(landing, foot, state, self.schedule)
+                    p = footholds.get((landing, foot))
+                    if p is None:
+                        p = self.reference.foothold(landing, foot, state, self.schedule)
+                        footholds[landing, foot] = p
+                    out[n, foot] = p
         return out
 
     def _horizon_cop(self, i0: int, contact: np.ndarray, p_feet: np.ndarray) -> np.ndarray | None:

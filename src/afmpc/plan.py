@@ -246,6 +246,11 @@ class Plan:
         y = np.concatenate([self.x, self.p_foot.reshape(self.t.size, 6)], axis=1)
         return make_interp_spline(self.t, y, k=1)
 
+    def states(self, t: np.ndarray) -> np.ndarray:
+        """x_ref (len(t), 12) at times ``t`` [s], as :meth:`interpolate` gives each (the same values,
+        bit for bit: one spline evaluation for all, ~1 us a time instead of ~10 us)."""
+        return self._values(np.asarray(t, float))[0]
+
     def _values(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """x (..., 12) and p_foot (..., 2, 3) at times ``t``, the end knots held outside the plan."""
         y = self._spline(np.clip(t, self.t[0], self.t[-1]))

@@ -62,6 +62,11 @@ class TrackingConfig:
     limits: ContactLimits = field(default_factory=ContactLimits)
 
 
+def _clip(x: float, limit: float) -> float:
+    """x within +-limit (np.clip's value, without its ~4 us per scalar call)."""
+    return min(max(x, -limit), limit)
+
+
 class PlanReference(Reference):
     """A :class:`afmpc.reference.Reference` that reads an optimized :class:`Plan`."""
 
@@ -173,7 +178,12 @@ class PlanReference(Reference):
         return BodyTarget(p=x[3:6], v=x[9:12], rpy=x[0:3], omega=x[6:9])
 
     def x_ref(self, t: np.ndarray, state: RobotState, gait: GaitSchedule) -> np.ndarray:
-        return np.array([self._x(float(ti), gait) for ti in t])
+        # _x at each time, the plan read once for the whole horizon (Plan.states)
+        times = np.array([max(self.plan_time(float(ti), gait), 0.0) for ti in t])
+        x = self.plan.states(times)
+        for i in np.flatnonzero(times > self._t_end):
+            x[i] = self._x_plan(float(times[i]))
+        return x
 
     def foothold(self, step_index: int, foot: int, state: RobotState, gait: GaitSchedule) -> np.ndarray:
         t_td = gait.step_end(step_index)
@@ -193,12 +203,11 @@ class PlanReference(Reference):
             e_p, e_v = state.x[3:5] - x_now[3:5], state.x[9:11] - x_now[9:11]
             correction = (e_p + e_v * remaining) * cfg.position_gain + cfg.feedback_gain_s * e_v
             if self._on_stone[step_index]:
-                target[0] += np.clip(correction[0], -cfg.stone_slack_m, cfg.stone_slack_m)
+                target[0] += _clip(correction[0], cfg.stone_slack_m)
             else:  # a platform: the whole line foot stays on it
                 lo, hi = self._platform_x[step_index]
-                target[0] = np.clip(
-                    target[0] + np.clip(correction[0], -cfg.platform_slack_m, cfg.platform_slack_m), lo, hi
-                )
+                x = target[0] + _clip(correction[0], cfg.platform_slack_m)
+                target[0] = min(max(x, lo), hi)  # np.clip's value, without its ~4 us per scalar
             # Sideways no step timing helps: the foot moves by the body's divergent-component error
             # xi = e_p + tau e_v (tau = 1 / omega) carried to touchdown as the pendulum carries it,
             # exp(remaining / tau) (to first order in the remaining time the correction above).
@@ -208,7 +217,7 @@ class PlanReference(Reference):
                 tau = cfg.feedback_gain_s
                 correction[1] = (e_p[1] + tau * e_v[1]) * np.exp(remaining / tau)
             # The stones are wide, but the feet must not cross under the body.
-            dy = np.clip(correction[1], -cfg.lateral_slack_m, cfg.lateral_slack_m)
+            dy = _clip(correction[1], cfg.lateral_slack_m)
             side = 1.0 if foot == 0 else -1.0
             y_body = state.x[4] + state.x[10] * remaining
             target[1] = y_body + side * max(side * (target[1] + dy - y_body), cfg.min_width_m)
