@@ -194,3 +194,13 @@ def test_plot_writes_a_png(plan, tmp_path):
     path = plot_plan(plan, tmp_path / "plan.png")
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_states_are_interpolate_bit_for_bit(plan):
+    """The horizon's reference read in one spline evaluation (PlanReference.x_ref) equals one
+    interpolate per time, bit for bit: at knots, between them and outside the plan."""
+    rng = np.random.default_rng(6)
+    t = np.concatenate([rng.uniform(-0.1, plan.duration + 0.1, 200), plan.t])
+    x = plan.states(t)
+    assert x.shape == (t.size, 12)
+    assert x.tobytes() == np.array([plan.interpolate(ti)[0] for ti in t]).tobytes()

@@ -141,3 +141,16 @@ def test_bad_max_instances_raises() -> None:
 
 def test_infeasibility_threshold_default() -> None:
     assert SETTINGS.eps_infeasible == EPS_INFEASIBLE == 1e-9
+
+
+def test_daqp_takes_the_rows_stacked() -> None:
+    """The WBC hands its rows already stacked ([A; C], [b; hi], [b; lo]): the same bits as the
+    solver's own stacking."""
+    H, g, A, b, C, lo, hi = _problem()
+    stacked = (np.concatenate([A, C]), np.concatenate([b, hi]), np.concatenate([b, lo]))
+    solver = QpSolver(DAQP)
+    own = solver.solve("k", H, g, A, b, C, lo, hi)
+    given = solver.solve("k", H, g, A, b, C, lo, hi, stacked=stacked)
+    assert given.found and own.found
+    for name in ("x", "y", "z"):
+        assert getattr(given, name).tobytes() == getattr(own, name).tobytes(), name

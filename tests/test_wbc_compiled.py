@@ -38,6 +38,11 @@ def _assert_same_problem(ref, comp) -> None:
         scale = max(1.0, float(np.max(np.abs(a), initial=0.0)))
         np.testing.assert_allclose(b, a, rtol=0, atol=REL_TOL * scale, err_msg=name)
     assert comp.terms.stance == ref.terms.stance and comp.terms.n == ref.terms.n
+    # the kernel's rows come stacked for DAQP: [A; C] and the bounds [b; u], [b; l]
+    rows, upper, lower = comp.stacked
+    np.testing.assert_array_equal(rows, np.concatenate([comp.A, comp.C]))
+    np.testing.assert_array_equal(upper, np.concatenate([comp.b, comp.u]))
+    np.testing.assert_array_equal(lower, np.concatenate([comp.b, comp.l]))
 
 
 @pytest.mark.parametrize("heavy", [False, True])
