@@ -40,7 +40,9 @@ N_JOINTS = 10
 N_LEG = 5
 _IK_YAW_BRACKET_RAD = 1.0
 _IK_YAW_SAMPLES = 41
-_LOWER = np.tril_indices(16, -1)  # below the diagonal of a (nv, nv) matrix
+#: Below the diagonal of a (nv, nv) matrix, as a mask: np.copyto(M, M.T, where=_LOWER) mirrors the
+#: upper triangle in 1.3 us, indexing with np.tril_indices in 3.0 us (the same values).
+_LOWER = np.tril(np.ones((16, 16), dtype=bool), -1)
 
 #: Nominal standing joint angles of one leg [rad] (robot.md: thigh 45 deg, knee -90 deg, ankle 45 deg).
 NOMINAL_LEG_Q = np.array([0.0, 0.0, np.pi / 4, -np.pi / 2, np.pi / 4])
@@ -205,7 +207,7 @@ class RobotModel:
         pin.computeAllTerms(pm, pd, q, v)  # M, nle, joint Jacobians, CoM and its velocity
         pin.updateFramePlacements(pm, pd)
         M = pd.M
-        M[_LOWER] = M.T[_LOWER]  # crba fills the upper triangle only
+        np.copyto(M, M.T, where=_LOWER)  # crba fills the upper triangle only
         self._q = np.array(q, float)
         self._v = v
         self._M_inv = None
@@ -299,7 +301,7 @@ class RobotModel:
         """M(q)^-1 (16, 16) (a view, as :meth:`mass_matrix`), computed once per update."""
         if self._M_inv is None:
             M_inv = pin.computeMinverse(self.pin_model, self._data(), self._q)
-            M_inv[_LOWER] = M_inv.T[_LOWER]  # Pinocchio fills the upper triangle only
+            np.copyto(M_inv, M_inv.T, where=_LOWER)  # Pinocchio fills the upper triangle only
             self._M_inv = M_inv
         return self._M_inv
 
