@@ -212,7 +212,8 @@ def test_segment_profiles_are_scipys_bernstein_polynomials() -> None:
     against ~3 us here (measured on this machine)."""
     from scipy.interpolate import BPoly
 
-    from afmpc.swing import _cubic, _quintic
+    from afmpc.swing import smootherstep as _quintic
+    from afmpc.swing import smoothstep as _cubic
 
     s = np.linspace(0.0, 1.0, 41)
     for profile, order in ((_cubic, 1), (_quintic, 2)):

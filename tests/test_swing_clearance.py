@@ -1,22 +1,20 @@
-"""afmpc.swing's clearance: swing paths whose sole clears the nominal stones' edges by a margin."""
+"""afmpc.clearance: swing paths whose sole clears the nominal stones' edges by a margin."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from afmpc.contact import foot_geometry
-from afmpc.swing import (
+from afmpc.clearance import (
     FootExtent,
     Obstacle,
-    SwingConfig,
     clearance_apex,
     clearance_requirement,
     clearance_shape,
     nominal_obstacles,
-    swing_shape,
-    swing_trajectory,
 )
+from afmpc.contact import foot_geometry
+from afmpc.swing import SwingConfig, swing_shape, swing_trajectory
 from afmpc.terrain import Stone, Terrain
 
 CONFIG = SwingConfig()

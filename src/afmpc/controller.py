@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
 from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
@@ -19,15 +20,7 @@ from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
-from afmpc.swing import (
-    FootExtent,
-    SwingConfig,
-    clearance_shape,
-    nominal_obstacles,
-    swing_force,
-    swing_shape,
-    swing_trajectory,
-)
+from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
