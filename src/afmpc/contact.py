@@ -158,6 +158,13 @@ class ContactLimits:
         when the surface is too short for the foot."""
         return x_min_m + self.heel_m + margin_m, x_max_m - self.toe_m - margin_m
 
+    def sole_over_range(self, x_min_m: float, x_max_m: float, margin_m: float) -> tuple[float, float]:
+        """Where the foot's centre may stand along x so that the sole (heel behind, toe ahead)
+        reaches ``margin_m`` past both ends of a top [x_min_m, x_max_m] shorter than the foot, so
+        the whole top carries it: (rear, front) [m]; rear > front when the top is longer than the
+        foot less twice the margin (then :meth:`foot_range` applies)."""
+        return x_max_m + margin_m - self.toe_m, x_min_m - margin_m + self.heel_m
+
     def cop_interval(self) -> tuple[float, float]:
         """Where the centre of pressure may be along the foot on flat ground [m] (heel negative)."""
         return -self.cop_margin * self.heel_m, self.cop_margin * self.toe_m

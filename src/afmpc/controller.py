@@ -17,15 +17,20 @@ from afmpc.errors import ConfigError
 from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
+from afmpc.qp import QpSettings, QpSolver
 from afmpc.reference import Reference
-from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
+from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off, solve_step_qp
 from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
 
-__all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepTiming"]
+__all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepQp", "StepTiming"]
 
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
+#: Lowest CoM height above the stance foot the pendulum's omega = sqrt(g / h) reads [m].
+MIN_PENDULUM_HEIGHT_M = 0.2
+#: The step QP's solver settings (three variables, box bounds: DAQP ends on its exact optimum).
+STEP_QP_SETTINGS = QpSettings(eps_abs=1e-9, max_iter=100)
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,8 @@ class ControllerConfig:
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
         step_timing: online step timing (:class:`StepTiming`).
+        step_qp: step timing and footholds by one QP per sample (:class:`StepQp`); when enabled it
+            replaces ``step_timing`` and the reference's foothold correction.
         mpc_whole_com: give the MPC the whole robot's CoM position and velocity (less the offset it
             has from the trunk's CoM when the controller starts, so the trunk reference still fits)
             instead of the trunk's. The contact forces accelerate the whole CoM, the model's
@@ -74,6 +81,7 @@ class ControllerConfig:
     mpc_whole_com: bool = True
     step_timing: StepTiming = field(default_factory=StepTiming)
     liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
+    step_qp: StepQp = field(default_factory=StepQp)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -122,6 +130,8 @@ class LocomotionController:
         self._swing_vf: dict[tuple[int, int], tuple[float, float, float]] = {}  # each swing's shape
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
+        self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
+        self._step_solver = QpSolver(STEP_QP_SETTINGS)
         self.mpc_failures = 0
         self.wbc_failures = 0
 
@@ -148,7 +158,7 @@ class LocomotionController:
                 if landing is None:
                     out[n, foot] = p_feet_now[foot]  # down now (or swinging: no input)
                 else:
-                    out[n, foot] = self.reference.foothold(landing, foot, state, self.schedule)
+                    out[n, foot] = self._foothold(landing, foot, state)
         return out
 
     def _horizon_cop(self, i0: int, contact: np.ndarray, p_feet: np.ndarray) -> np.ndarray | None:
@@ -182,21 +192,80 @@ class LocomotionController:
         x0[9:12] = vcom
         return x0, self._com_offset0
 
+    def _lip(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """In single-support step j: (omega, c (2,), xi (2,)) of the pendulum about the stance foot's
+        centre of pressure c (sideways the foot itself: a line foot has no roll moment), xi = x +
+        v / omega of the whole CoM (see :class:`StepTiming`)."""
+        stance = 1 - self.schedule.step_at(j).swing_foot
+        x0, _ = self._mpc_state(state)
+        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
+        omega = float(np.sqrt(GRAVITY_MPS2 / max(h, MIN_PENDULUM_HEIGHT_M)))
+        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
+        c = p_feet[stance, :2].copy()
+        c[0] += 0.0 if cop is None else 0.5 * (cop[0] + cop[1])
+        return omega, c, x0[3:5] + x0[9:11] / omega
+
     def _pendulum(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, float, float] | None:
         """Along x in single-support step j: (omega, xi - c, p_next + d_plan - c) of the pendulum
         about the stance foot's centre of pressure c (see :class:`StepTiming`); None without a plan."""
-        swing = self.schedule.step_at(j).swing_foot
-        stance = 1 - swing
-        x0, _ = self._mpc_state(state)
-        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
-        omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
+        omega, c, xi = self._lip(state, j, p_feet)
         d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
         if d_plan is None:
             return None
-        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
-        c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
-        target = self.reference.foothold(j, swing, state, self.schedule)[0]
-        return float(omega), float(x0[3] + x0[9] / omega - c), float(target + d_plan - c)
+        target = self.reference.foothold(j, self.schedule.step_at(j).swing_foot, state, self.schedule)[0]
+        return omega, float(xi[0] - c[0]), float(target + d_plan - c[0])
+
+    def _foothold(self, step_index: int, foot: int, state: RobotState) -> np.ndarray:
+        """Touchdown point (3,) of ``foot`` ending step ``step_index``: with the step QP the plan's
+        foothold moved by the QP's offset (the plan's until the QP has sized that step), otherwise
+        (or past the plan) the reference's."""
+        if self.config.step_qp.enabled:
+            plan = self.reference.step_plan(step_index, self.schedule)
+            if plan is not None:
+                p = plan.foothold.copy()
+                p[:2] += self._step_offset.get(self.schedule.single_support_index(step_index), 0.0)
+                return p
+        return self.reference.foothold(step_index, foot, state, self.schedule)
+
+    def _step_problem(
+        self, state: RobotState, j: int, p_feet: np.ndarray, elapsed_s: float
+    ) -> StepProblem | None:
+        """The step QP's data (:class:`StepQp`) for single-support step j, ``elapsed_s`` into it;
+        None without a plan."""
+        cfg = self.config.step_qp
+        step = self.schedule.step_at(j)
+        plan = self.reference.step_plan(j, self.schedule)
+        if plan is None:
+            return None
+        omega, c, xi = self._lip(state, j, p_feet)
+        b_x = self.reference.touchdown_dcm(j, omega, self.schedule)
+        if b_x is None:
+            return None
+        side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
+        if cfg.lateral_offset == "plan":
+            b_y = self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)
+        else:  # the periodic LIP gait's: xi lands w / (1 + exp(omega T_next)) inside the foothold
+            b_y = -side * abs(plan.width_m) / (1.0 + np.exp(omega * plan.next_duration_s))
+        n = step.n_samples
+        share_left = max(1.0 - elapsed_s / step.duration_s, 0.0)
+        t_lo = share_left * n * DT_MIN_S  # the rest of the swing at the MPC's shortest dt
+        t_hi = max(n * DT_MAX_S - elapsed_s, t_lo)
+        t_plan = self._planned_duration[j] - elapsed_s
+        x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
+        # sideways the foot stays within the leg's reach of the body's centre line at touchdown
+        x0, _ = self._mpc_state(state)
+        y_body = x0[4] + x0[10] * float(np.clip(t_plan, t_lo, t_hi))
+        y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
+        y_lo, y_hi = min(y_near, y_far) - plan.foothold[1], max(y_near, y_far) - plan.foothold[1]
+        return StepProblem(
+            omega=omega,
+            gap=xi - c,
+            reach=plan.foothold[:2] + np.array([b_x, b_y]) - c,
+            t_plan_s=float(t_plan),
+            t_bounds_s=(float(t_lo), float(t_hi)),
+            offset_lo=np.array([x_lo, y_lo]),
+            offset_hi=np.array([x_hi, y_hi]),
+        )
 
     def _longest_step(self, j: int, lengthen_s: float) -> float:
         """Step j's planned duration lengthened by ``lengthen_s``, within the dt bounds [s]."""
@@ -219,11 +288,19 @@ class LocomotionController:
             return phase  # after a settle phase, or a foot in the air: the clock decides
         if held and prev.duration_s + prev.dt_s > cfg.max_s + 1e-9:
             return phase
-        pend = self._pendulum(state, j, p_feet)
-        if pend is None:
-            return phase
-        omega, gap, reach = pend
-        t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
+        if self.config.step_qp.enabled:
+            # the step QP's own bounds: its longest step, and the foothold as far back as it may go
+            problem = self._step_problem(state, j, p_feet, 0.0)
+            if problem is None:
+                return phase
+            omega, gap, reach = problem.omega, problem.gap[0], problem.reach[0] + problem.offset_lo[0]
+            t_max = problem.t_bounds_s[1]
+        else:
+            pend = self._pendulum(state, j, p_feet)
+            if pend is None:
+                return phase
+            omega, gap, reach = pend
+            t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
         if can_lift_off(gap, reach, omega, t_max):
             return phase
         self.set_schedule(self.schedule.with_double_support(j - 1 if held else j, step.dt_s))
@@ -255,12 +332,33 @@ class LocomotionController:
         T = max(T, elapsed + cfg.min_remaining_s)
         # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
         T = float(np.clip(T, step.n_samples * DT_MIN_S, step.n_samples * DT_MAX_S))
-        if abs(T - step.duration_s) < 1e-3:
+        return self._resize(state, phase, T)
+
+    def _resize(self, state: RobotState, phase, duration_s: float):
+        """The current step lasting ``duration_s`` (unchanged within 1 ms); returns the gait phase."""
+        j, step = phase.step_index, phase.step
+        if abs(duration_s - step.duration_s) < 1e-3:
             return phase
         steps = list(self.schedule.steps)
-        steps[j] = Step(T / step.n_samples, step.n_samples, step.contact)
+        steps[j] = Step(duration_s / step.n_samples, step.n_samples, step.contact)
         self.set_schedule(GaitSchedule(steps))
         return self.schedule.phase_at(state.t)
+
+    def _adapt_step(self, state: RobotState, phase, p_feet: np.ndarray):
+        """Size the current step's remaining time and its foothold by the step QP (:class:`StepQp`);
+        returns the (new) gait phase."""
+        j, step = phase.step_index, phase.step
+        if step.swing_foot is None or j >= len(self.schedule.steps):
+            return phase
+        elapsed = state.t - phase.t_step_start_s
+        problem = self._step_problem(state, j, p_feet, elapsed)
+        if problem is None:
+            return phase
+        sol = solve_step_qp(problem, self.config.step_qp, self._step_solver)
+        if not sol.ok:  # keep the last answer (a box-bounded convex QP: not seen)
+            return phase
+        self._step_offset[self.schedule.single_support_index(j)] = sol.offset
+        return self._resize(state, phase, elapsed + sol.t_remaining_s)
 
     def _solve_mpc(self, state: RobotState, p_feet_now: np.ndarray, i0: int) -> None:
         k = self.config.mpc.horizon
@@ -312,7 +410,7 @@ class LocomotionController:
             if late and land in self._landing:
                 p1 = self._landing[land]
             else:
-                p1 = self.reference.foothold(landing_step, foot, state, self.schedule)
+                p1 = self._foothold(landing_step, foot, state)
                 self._landing[land] = p1
             T = phase.step.duration_s
             if late:
@@ -342,7 +440,10 @@ class LocomotionController:
         mpc_ms = 0.0
         if phase.sample_index != self._sample:
             phase = self._hold_liftoff(state, phase, p_feet)
-            phase = self._adapt_timing(state, phase, p_feet)
+            if cfg.step_qp.enabled:
+                phase = self._adapt_step(state, phase, p_feet)
+            else:
+                phase = self._adapt_timing(state, phase, p_feet)
             self._sample = phase.sample_index
             self._solve_mpc(state, p_feet, phase.sample_index)
             solved = True

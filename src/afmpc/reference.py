@@ -50,11 +50,38 @@ class Reference(ABC):
         ground)."""
         return None
 
-    def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:
+    def touchdown_dcm(
+        self, step_index: int, omega: float, gait: GaitSchedule, axis: int = 0
+    ) -> float | None:
         """The planned divergent component x + v/omega at the touchdown ending step
-        ``step_index``, along x relative to that touchdown's foothold [m]; None: the reference has
-        no plan to time steps by (the controller then keeps the scheduled durations)."""
+        ``step_index``, along ``axis`` (0: x, 1: y) relative to that touchdown's foothold [m]; None:
+        the reference has no plan to time steps by (the controller then keeps the scheduled
+        durations)."""
         return None
+
+    def step_plan(self, step_index: int, gait: GaitSchedule) -> StepPlan | None:
+        """The plan of the touchdown ending step ``step_index`` (for the step QP,
+        :class:`afmpc.step_events.StepQp`); None: no plan."""
+        return None
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """A planned touchdown, uncorrected.
+
+    Attributes:
+        foothold: the planned landing point (3,) [m].
+        foothold_x_range: where the foot's centre may land along x (rear, front) [m]: the sole over
+            the nominal stone top, or the foot on its platform, with the footholds' margin.
+        width_m: the planned sideways step from the stance foothold to this one [m] (signed: + when
+            this foothold is to the stance foot's left).
+        next_duration_s: the planned duration of the step this touchdown begins [s].
+    """
+
+    foothold: np.ndarray
+    foothold_x_range: tuple[float, float]
+    width_m: float
+    next_duration_s: float
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LiftoffHold", "StepTiming", "can_lift_off", "time_to_reach"]
+from afmpc.errors import ConfigError
+
+__all__ = [
+    "LiftoffHold", "StepProblem", "StepQp", "StepSolution", "StepTiming", "can_lift_off", "solve_step_qp",
+    "step_qp_matrices", "time_to_reach",
+]
 
 
 @dataclass(frozen=True)
@@ -99,3 +104,138 @@ def can_lift_off(gap_m: float, reach_m: float, omega: float, longest_step_s: flo
     """Whether a single support of at most ``longest_step_s`` brings the divergent component from
     ``gap_m`` to ``reach_m`` ahead of the stance foot's centre of pressure (:class:`LiftoffHold`)."""
     return time_to_reach(gap_m, reach_m, omega) <= longest_step_s
+
+
+@dataclass(frozen=True)
+class StepQp:
+    """Step adaptation as one small QP per MPC sample (Khadiv et al. 2016, Griffin et al. 2017).
+
+    In single support the divergent component xi = x + v/omega of the linear inverted pendulum about
+    the stance foot's centre of pressure c runs away as xi(t) - c = (xi - c) exp(omega t), on both
+    axes (a line foot has no roll moment: sideways c is the foot itself). With sigma =
+    exp(omega T_remaining) and the next foothold p_next = p_plan + d, the touchdown condition
+    xi_td = p_next + b (b: the DCM's offset from the foothold the gait needs at that touchdown) is
+    linear in (sigma, d_x, d_y):  (xi - c) sigma - d = p_plan + b - c.  The QP
+
+        min ((T - T_plan) / duration_scale_s)^2 + sum_a (d_a / foothold_scale_a)^2
+            + sum_a (r_a / dcm_scale_m)^2,   r = (xi - c) sigma - d - (p_plan + b - c),
+
+    with T - T_plan linearised as (sigma - sigma_plan) / (omega sigma_plan), trades a longer or
+    shorter step against a moved foothold and a DCM offset missed at touchdown. Every term is a
+    squared deviation over the deviation counted as "one unit" of cost, so only the ratios of the
+    scales matter; they were set a priori (not tuned on any seed). Bounds are physical: sigma
+    within exp(omega [T_min, T_max] remaining), T_max from the MPC's longest sampling time
+    (n DT_MAX_S for a step of n samples) and T_min the rest of the swing at the MPC's shortest
+    (1 - phase) n DT_MIN_S, so a swing far along is not cut short (what the old freeze guarded);
+    d_x keeps the sole over the nominal stone top with a margin (or on its platform); d_y keeps the
+    foot within the leg's sideways reach of the body. b is the plan's along x; sideways the
+    nominal LIP gait's: for feet alternating w apart, the DCM lands w / (1 + exp(omega T_next))
+    inside the new foothold.
+
+    Attributes:
+        enabled: replace the rules (``StepTiming``'s clips and freeze, the tracker's foothold
+            correction and its slacks) by this QP (only with a reference that has a plan).
+        duration_scale_s: a step duration deviation worth one unit [s]: 0.02 s, the MPC's shortest
+            sampling time (DT_MIN_S), so retiming by one fine sample per knot costs as much as:
+        foothold_scale_x_m: a foothold moved by this along the course [m]: 0.014 m, the centre of
+            pressure's half range on a nominal stone (0.4 x 0.035 m): a foothold off by that uses
+            the stance's whole ankle authority.
+        foothold_scale_y_m: sideways [m]: 0.05 m, a quarter of the leg's sideways reach range
+            (``max_width_m`` - ``TrackingConfig.min_width_m``); the stones are 0.6 m wide.
+        dcm_scale_m: a DCM offset missed at touchdown worth one unit [m]: 0.005 m, a third of the
+            centre of pressure's half range, so the touchdown condition is nearly always met and
+            the QP chooses how (the next stance's CoP must absorb what is missed).
+        max_width_m: farthest a foot lands to its side of the body's centre line [m]: the hip-roll
+            joint 0.08 m out (robot.md: 0.047 + 0.015 + 0.018) plus the 0.48 m leg at the hip
+            roll's 0.31 rad limit (0.48 sin 0.31 = 0.146): 0.22 m.
+        min_width_m: nearest a foot lands to its side of the body's centre line [m] (the feet must
+            not cross under the body; as ``TrackingConfig.min_width_m``).
+        lateral_offset: "lip" (the nominal LIP gait's sideways DCM offset, above) or "plan" (the
+            plan's, as along x).
+    """
+
+    enabled: bool = False
+    duration_scale_s: float = 0.02
+    foothold_scale_x_m: float = 0.014
+    foothold_scale_y_m: float = 0.05
+    dcm_scale_m: float = 0.005
+    max_width_m: float = 0.22
+    min_width_m: float = 0.04
+    lateral_offset: str = "lip"
+
+    def __post_init__(self) -> None:
+        scales = (self.duration_scale_s, self.foothold_scale_x_m, self.foothold_scale_y_m, self.dcm_scale_m)
+        if min(scales) <= 0.0:
+            raise ConfigError("the step QP's scales must be > 0")
+        if self.lateral_offset not in ("lip", "plan"):
+            raise ConfigError(f"lateral_offset must be 'lip' or 'plan', got {self.lateral_offset!r}")
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One sample's step QP data (x, y per array) [m, s].
+
+    Attributes:
+        omega: the pendulum's natural frequency sqrt(g / h) [1/s].
+        gap: xi - c now (2,) [m].
+        reach: p_plan + b - c (2,) [m]: where xi - c must be at touchdown with the planned foothold.
+        t_plan_s: the planned remaining duration of the step [s] (may be <= 0 when overdue).
+        t_bounds_s: (shortest, longest) remaining duration [s].
+        offset_lo, offset_hi: bounds (2,) of the foothold offset d from the planned foothold [m].
+    """
+
+    omega: float
+    gap: np.ndarray
+    reach: np.ndarray
+    t_plan_s: float
+    t_bounds_s: tuple[float, float]
+    offset_lo: np.ndarray
+    offset_hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepSolution:
+    """The step QP's answer: remaining duration [s], foothold offset (2,) [m], the DCM offset
+    missed at touchdown r (2,) [m], and whether the solver reported an optimum."""
+
+    t_remaining_s: float
+    offset: np.ndarray
+    dcm_error: np.ndarray
+    ok: bool
+
+
+def step_qp_matrices(
+    problem: StepProblem, cfg: StepQp
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The QP in z = (sigma, d_x, d_y) as 1/2 z^T H z + g^T z with bounds lo <= z <= hi: the
+    weighted least squares ||M z - q||^2 of :class:`StepQp` (H = 2 M^T M, g = -2 M^T q)."""
+    om = problem.omega
+    t_lo, t_hi = problem.t_bounds_s
+    t_hi = max(t_hi, t_lo)
+    t_plan = float(np.clip(problem.t_plan_s, t_lo, t_hi))
+    sigma_plan = float(np.exp(om * t_plan))
+    k_t = 1.0 / (om * sigma_plan * cfg.duration_scale_s)  # d(T)/d(sigma) at the plan, per scale
+    k_b = 1.0 / cfg.dcm_scale_m
+    M = np.array(
+        [
+            [k_t, 0.0, 0.0],
+            [0.0, 1.0 / cfg.foothold_scale_x_m, 0.0],
+            [0.0, 0.0, 1.0 / cfg.foothold_scale_y_m],
+            [k_b * problem.gap[0], -k_b, 0.0],
+            [k_b * problem.gap[1], 0.0, -k_b],
+        ]
+    )
+    q = np.array([k_t * sigma_plan, 0.0, 0.0, k_b * problem.reach[0], k_b * problem.reach[1]])
+    lo = np.array([np.exp(om * t_lo), *np.minimum(problem.offset_lo, problem.offset_hi)])
+    hi = np.array([np.exp(om * t_hi), *problem.offset_hi])
+    return 2.0 * M.T @ M, -2.0 * M.T @ q, lo, hi
+
+
+def solve_step_qp(problem: StepProblem, cfg: StepQp, solver) -> StepSolution:
+    """Solve :class:`StepQp`'s problem with ``solver`` (an :class:`afmpc.qp.QpSolver`)."""
+    H, g, lo, hi = step_qp_matrices(problem, cfg)
+    sol = solver.solve("step", H, g, None, None, np.eye(3), lo, hi)
+    z = np.clip(sol.x, lo, hi)  # within the solver's tolerance of the box already
+    sigma, d = float(z[0]), z[1:].copy()
+    r = problem.gap * sigma - d - problem.reach
+    return StepSolution(float(np.log(sigma) / problem.omega), d, r, bool(sol.found))

@@ -15,7 +15,7 @@ import numpy as np
 from afmpc.contact import ContactLimits
 from afmpc.gait import GaitSchedule
 from afmpc.plan import Plan
-from afmpc.reference import Reference
+from afmpc.reference import Reference, StepPlan
 from afmpc.swing import foothold
 from afmpc.types import BodyTarget, RobotState
 
@@ -92,9 +92,17 @@ class PlanReference(Reference):
                 self._stance_stone.append(None)
         terrain = plan.terrain()
         self._platform_x = []
+        self._landing_x = []  # where each step's swing may land along x (the step QP's bounds)
+        limits = self.config.limits
         for l in range(len(steps)):
             stone = terrain.stones[int(stones[l])]
-            self._platform_x.append(self.config.limits.foot_range(stone.x_min, stone.x_max, FOOT_MARGIN_M))
+            self._platform_x.append(limits.foot_range(stone.x_min, stone.x_max, FOOT_MARGIN_M))
+            if self._on_stone[l]:  # the sole over the nominal top (the robot knows no other)
+                top = nominal.stones[int(stones[l])]
+                self._landing_x.append(limits.sole_over_range(top.x_min, top.x_max, FOOT_MARGIN_M))
+            else:
+                self._landing_x.append(self._platform_x[-1])
+        self._stance_y = np.array([float(s.foothold[1]) for s in steps])
         self._targets = np.array([s.swing_target for s in steps])  # (S, 3) landing of step l's swing
         self._swing_foot = np.array([1 - s.stance for s in steps])
         stride = self._targets[-1] - self._targets[-2] if len(steps) >= 2 else np.zeros(3)
@@ -126,14 +134,28 @@ class PlanReference(Reference):
             return float(self._t_start[j] + share * self._duration[j])
         return self._t_end + (t - gait.step_end(gait.single_support_step(len(self._t_start) - 1)))
 
-    def touchdown_dcm(self, step_index: int, omega: float, gait: GaitSchedule) -> float | None:
+    def touchdown_dcm(
+        self, step_index: int, omega: float, gait: GaitSchedule, axis: int = 0
+    ) -> float | None:
         """The plan's divergent component x + v/omega at the touchdown ending step ``step_index``,
-        along x relative to the planned foothold of that touchdown [m]; None outside the plan."""
+        along ``axis`` (0: x, 1: y) relative to the planned foothold of that touchdown [m]; None
+        outside the plan."""
         l = gait.single_support_index(step_index)
         if not 0 <= l < len(self._targets):
             return None
         x = self._x_plan(float(self._t_td[l]))
-        return float(x[3] + x[9] / omega - self._targets[l][0])
+        return float(x[3 + axis] + x[9 + axis] / omega - self._targets[l][axis])
+
+    def step_plan(self, step_index: int, gait: GaitSchedule) -> StepPlan | None:
+        l = gait.single_support_index(step_index)
+        if not 0 <= l < len(self._targets):
+            return None
+        return StepPlan(
+            foothold=self._targets[l].copy(),
+            foothold_x_range=self._landing_x[l],
+            width_m=float(self._targets[l][1] - self._stance_y[l]),
+            next_duration_s=float(self._duration[min(l + 1, len(self._duration) - 1)]),
+        )
 
     def _x(self, t: float, gait: GaitSchedule) -> np.ndarray:
         """The plan's state at controller time t (the initial knot during the settle phase)."""

@@ -1,0 +1,118 @@
+"""The step QP (StepQp): analytic cases, active bounds, and a second solver on random problems."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from afmpc.contact import ContactLimits
+from afmpc.qp import QpSettings, QpSolver
+from afmpc.step_events import StepProblem, StepQp, solve_step_qp, step_qp_matrices
+
+OMEGA = np.sqrt(9.81 / 0.55)
+CFG = StepQp(enabled=True)
+DAQP = QpSolver(QpSettings(eps_abs=1e-9, max_iter=100))
+PROXQP = QpSolver(QpSettings(eps_abs=1e-10, max_iter=10_000, solver="proxqp"))
+WIDE = (np.array([-0.5, -0.5]), np.array([0.5, 0.5]))
+
+
+def _problem(gap, reach, t_plan=0.15, t_bounds=(0.02, 0.4), bounds=WIDE) -> StepProblem:
+    return StepProblem(OMEGA, np.asarray(gap, float), np.asarray(reach, float), t_plan, t_bounds, *bounds)
+
+
+def _cost(p: StepProblem, cfg: StepQp, z: np.ndarray) -> float:
+    H, g, _, _ = step_qp_matrices(p, cfg)
+    return float(0.5 * z @ H @ z + g @ z)
+
+
+def test_on_the_plan_the_step_is_the_planned_one():
+    sigma = np.exp(OMEGA * 0.15)
+    gap = np.array([0.1, -0.03])
+    sol = solve_step_qp(_problem(gap, gap * sigma), CFG, DAQP)
+    assert sol.ok
+    assert sol.t_remaining_s == pytest.approx(0.15, abs=1e-9)
+    np.testing.assert_allclose(sol.offset, 0.0, atol=1e-9)
+    np.testing.assert_allclose(sol.dcm_error, 0.0, atol=1e-9)
+
+
+def test_a_dcm_ahead_shortens_the_step_and_moves_the_foothold_ahead_within_its_bounds():
+    sigma = np.exp(OMEGA * 0.15)
+    reach = np.array([0.1, 0.0]) * sigma
+    ahead = solve_step_qp(_problem([0.12, 0.0], reach), CFG, DAQP)
+    assert ahead.t_remaining_s < 0.15 and ahead.offset[0] > 0.0
+    # the touchdown condition is nearly met: what is missed is small against the 2 cm of DCM error
+    assert abs(ahead.dcm_error[0]) < 0.2 * 0.02 * sigma
+    behind = solve_step_qp(_problem([0.08, 0.0], reach), CFG, DAQP)
+    assert behind.t_remaining_s > 0.15 and behind.offset[0] < 0.0
+
+
+def test_active_bounds_take_the_shortest_step_and_the_front_of_the_stone():
+    bounds = (np.array([-0.015, -0.1]), np.array([0.015, 0.1]))
+    sol = solve_step_qp(_problem([0.3, 0.0], [0.2, 0.0], t_bounds=(0.05, 0.25), bounds=bounds), CFG, DAQP)
+    assert sol.t_remaining_s == pytest.approx(0.05, abs=1e-9)
+    assert sol.offset[0] == pytest.approx(0.015, abs=1e-9)
+    assert sol.dcm_error[0] == pytest.approx(0.3 * np.exp(OMEGA * 0.05) - 0.015 - 0.2, abs=1e-9)
+    # a DCM behind its pivot falls back the longer the step: the shortest, the foothold far back
+    back = _problem([-0.01, 0.0], [0.2, 0.0], t_bounds=(0.05, 0.25), bounds=bounds)
+    stall = solve_step_qp(back, CFG, DAQP)
+    assert stall.t_remaining_s == pytest.approx(0.05, abs=1e-9)
+    assert stall.offset[0] == pytest.approx(-0.015, abs=1e-9)
+
+
+def test_sideways_a_longer_step_moves_the_foot_out_with_the_grown_dcm():
+    """The axes share sigma: a step lengthened for x carries the sideways DCM error further."""
+    sigma = np.exp(OMEGA * 0.15)
+    gap = np.array([0.08, 0.02])  # behind along x; sideways on the plan
+    sol = solve_step_qp(_problem(gap, np.array([0.1, 0.02]) * sigma), CFG, DAQP)
+    grown = 0.02 * (np.exp(OMEGA * sol.t_remaining_s) - sigma)
+    assert sol.t_remaining_s > 0.15 and sol.offset[1] > 0.0
+    assert sol.offset[1] == pytest.approx(grown, rel=0.05)
+
+
+def _grid_optimum(p: StepProblem, cfg: StepQp) -> tuple[float, np.ndarray, float]:
+    """Brute force: for each sigma of a fine grid the offsets' per-axis closed-form optimum (a 1-D
+    convex quadratic, clipped to its bounds), then the best sigma."""
+    _, _, lo, hi = step_qp_matrices(p, cfg)
+    sigmas = np.linspace(lo[0], hi[0], 20001)
+    scale = np.array([cfg.foothold_scale_x_m, cfg.foothold_scale_y_m]) ** 2
+    d = (sigmas[:, None] * p.gap - p.reach) * scale / (scale + cfg.dcm_scale_m**2)
+    d = np.clip(d, lo[1:], hi[1:])
+    H, g, _, _ = step_qp_matrices(p, cfg)
+    z = np.column_stack([sigmas, d])
+    costs = 0.5 * np.einsum("ni,ij,nj->n", z, H, z) + z @ g
+    k = int(np.argmin(costs))
+    return float(costs[k]), z[k], float(sigmas[1] - sigmas[0])
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_problems_agree_with_proxqp_and_a_grid(seed):
+    rng = np.random.default_rng(seed)
+    t_lo = rng.uniform(0.0, 0.1)
+    t_hi = t_lo + rng.uniform(0.02, 0.3)
+    p = _problem(
+        gap=rng.uniform([-0.05, -0.1], [0.3, 0.1]),
+        reach=rng.uniform([0.05, -0.2], [0.5, 0.2]),
+        t_plan=rng.uniform(-0.05, 0.35),
+        t_bounds=(t_lo, t_hi),
+        bounds=(rng.uniform([-0.03, -0.15], [0.0, 0.0]), rng.uniform([0.0, 0.0], [0.03, 0.15])),
+    )
+    sol = solve_step_qp(p, CFG, DAQP)
+    prox = solve_step_qp(p, CFG, PROXQP)
+    assert sol.ok and prox.ok
+    assert sol.t_remaining_s == pytest.approx(prox.t_remaining_s, abs=1e-6)
+    np.testing.assert_allclose(sol.offset, prox.offset, atol=1e-6)
+    z = np.array([np.exp(OMEGA * sol.t_remaining_s), *sol.offset])
+    best, z_grid, spacing = _grid_optimum(p, CFG)
+    assert _cost(p, CFG, z) <= best + 1e-9  # no point of the grid is better
+    # the cost minimised over the offsets is convex in sigma: the grid's best is a neighbour
+    assert z[0] == pytest.approx(z_grid[0], abs=1.01 * spacing)
+
+
+def test_the_sole_over_a_nominal_stone_leaves_the_old_one_and_a_half_centimetres():
+    """The bound that replaces the tracker's +-1.5 cm clip: a planned foot centred with its sole's
+    middle over a 7 cm stone may move 1.5 cm either way and still reach 1 cm past both edges."""
+    lim = ContactLimits()
+    rear, front = lim.sole_over_range(-0.035, 0.035, 0.01)
+    planned = -0.5 * (lim.toe_m - lim.heel_m)  # the sole's middle over the stone's centre
+    assert front - planned == pytest.approx(planned - rear)
+    assert front - planned == pytest.approx(0.5 * (lim.toe_m + lim.heel_m) - 0.035 - 0.01)
