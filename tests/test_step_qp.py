@@ -116,3 +116,36 @@ def test_the_sole_over_a_nominal_stone_leaves_the_old_one_and_a_half_centimetres
     planned = -0.5 * (lim.toe_m - lim.heel_m)  # the sole's middle over the stone's centre
     assert front - planned == pytest.approx(planned - rear)
     assert front - planned == pytest.approx(0.5 * (lim.toe_m + lim.heel_m) - 0.035 - 0.01)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    from afmpc.terrain import generate_course
+    from afmpc.trajopt import TrajOptOptions, plan_trajectory
+
+    return plan_trajectory(generate_course(100, 3), TrajOptOptions())
+
+
+def test_the_step_plan_is_the_plans_touchdown_and_its_lateral_dcm_is_the_lip_gaits(plan):
+    """The QP's data from the plan: the uncorrected foothold, the stone's bound about it, and the
+    nominal LIP gait's sideways DCM offset w / (1 + exp(omega T_next)) against the plan's own."""
+    from afmpc.tracking import PlanReference, plan_schedule
+
+    ref, gait = PlanReference(plan), plan_schedule(plan)
+    steps = plan.step_schedule()
+    errors = []
+    for j, st in enumerate(steps[:-1]):
+        sp = ref.step_plan(j, gait)
+        np.testing.assert_allclose(sp.foothold, st.swing_target)
+        assert sp.width_m == pytest.approx(st.swing_target[1] - st.foothold[1])
+        assert sp.next_duration_s == pytest.approx(steps[j + 1].duration)
+        lo, hi = sp.foothold_x_range
+        assert lo - 1e-6 <= sp.foothold[0] <= hi + 1e-6  # the planner keeps its feet on the tops
+        lip = -np.sign(sp.width_m) * abs(sp.width_m) / (1.0 + np.exp(OMEGA * sp.next_duration_s))
+        planned = ref.touchdown_dcm(j, OMEGA, gait, axis=1)
+        assert np.sign(planned) == np.sign(lip)  # the DCM lands inside the new foothold
+        errors.append(planned - lip)
+    assert ref.step_plan(len(steps), gait) is None
+    # the plan sways nearly as the LIP gait does (course 100/3: median 0.6 cm of 5-7 cm; the
+    # largest, 2.2 cm, is the first step from rest)
+    assert np.median(np.abs(errors)) < 0.01
