@@ -12,14 +12,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from afmpc import step_events
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
 from afmpc.errors import ConfigError
-from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
+from afmpc.gait import DT_MAX_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
-from afmpc.qp import QpSettings, QpSolver
+from afmpc.qp import QpSolver
 from afmpc.reference import Reference
-from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off, solve_step_qp
+from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
 from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc, WbcConfig
@@ -27,10 +28,6 @@ from afmpc.wbc import Wbc, WbcConfig
 __all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepQp", "StepTiming"]
 
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-#: Lowest CoM height above the stance foot the pendulum's omega = sqrt(g / h) reads [m].
-MIN_PENDULUM_HEIGHT_M = 0.2
-#: The step QP's solver settings (three variables, box bounds: DAQP ends on its exact optimum).
-STEP_QP_SETTINGS = QpSettings(eps_abs=1e-9, max_iter=100)
 
 
 @dataclass(frozen=True)
@@ -131,7 +128,7 @@ class LocomotionController:
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
-        self._step_solver = QpSolver(STEP_QP_SETTINGS)
+        self._step_solver = QpSolver(step_events.STEP_QP_SETTINGS)
         self.mpc_failures = 0
         self.wbc_failures = 0
 
@@ -199,7 +196,7 @@ class LocomotionController:
         stance = 1 - self.schedule.step_at(j).swing_foot
         x0, _ = self._mpc_state(state)
         h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
-        omega = float(np.sqrt(GRAVITY_MPS2 / max(h, MIN_PENDULUM_HEIGHT_M)))
+        omega = float(np.sqrt(GRAVITY_MPS2 / max(h, step_events.MIN_PENDULUM_HEIGHT_M)))
         cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
         c = p_feet[stance, :2].copy()
         c[0] += 0.0 if cop is None else 0.5 * (cop[0] + cop[1])
@@ -232,39 +229,17 @@ class LocomotionController:
     ) -> StepProblem | None:
         """The step QP's data (:class:`StepQp`) for single-support step j, ``elapsed_s`` into it;
         None without a plan."""
-        cfg = self.config.step_qp
-        step = self.schedule.step_at(j)
         plan = self.reference.step_plan(j, self.schedule)
-        if plan is None:
-            return None
         omega, c, xi = self._lip(state, j, p_feet)
         b_x = self.reference.touchdown_dcm(j, omega, self.schedule)
-        if b_x is None:
+        if plan is None or b_x is None:
             return None
-        side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
-        if cfg.lateral_offset == "plan":
-            b_y = self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)
-        else:  # the periodic LIP gait's: xi lands w / (1 + exp(omega T_next)) inside the foothold
-            b_y = -side * abs(plan.width_m) / (1.0 + np.exp(omega * plan.next_duration_s))
-        n = step.n_samples
-        share_left = max(1.0 - elapsed_s / step.duration_s, 0.0)
-        t_lo = share_left * n * DT_MIN_S  # the rest of the swing at the MPC's shortest dt
-        t_hi = max(n * DT_MAX_S - elapsed_s, t_lo)
-        t_plan = self._planned_duration[j] - elapsed_s
-        x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
-        # sideways the foot stays within the leg's reach of the body's centre line at touchdown
+        b_plan = np.array([b_x, self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)])
         x0, _ = self._mpc_state(state)
-        y_body = x0[4] + x0[10] * float(np.clip(t_plan, t_lo, t_hi))
-        y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
-        y_lo, y_hi = min(y_near, y_far) - plan.foothold[1], max(y_near, y_far) - plan.foothold[1]
-        return StepProblem(
-            omega=omega,
-            gap=xi - c,
-            reach=plan.foothold[:2] + np.array([b_x, b_y]) - c,
-            t_plan_s=float(t_plan),
-            t_bounds_s=(float(t_lo), float(t_hi)),
-            offset_lo=np.array([x_lo, y_lo]),
-            offset_hi=np.array([x_hi, y_hi]),
+        step = self.schedule.step_at(j)
+        return step_events.step_problem(
+            self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],
+            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j],
         )
 
     def _longest_step(self, j: int, lengthen_s: float) -> float:
@@ -319,19 +294,8 @@ class LocomotionController:
         pend = self._pendulum(state, j, p_feet)
         if pend is None:
             return phase
-        omega, den, num = pend
-        planned = self._planned_duration[j]
         elapsed = state.t - phase.t_step_start_s
-        if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
-            T = planned + cfg.max_lengthen_s
-        elif num <= den:  # already there
-            T = elapsed
-        else:
-            T = elapsed + np.log(num / den) / omega
-        T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned + cfg.max_lengthen_s)
-        T = max(T, elapsed + cfg.min_remaining_s)
-        # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
-        T = float(np.clip(T, step.n_samples * DT_MIN_S, step.n_samples * DT_MAX_S))
+        T = cfg.duration_s(*pend, self._planned_duration[j], elapsed, step.n_samples)
         return self._resize(state, phase, T)
 
     def _resize(self, state: RobotState, phase, duration_s: float):
@@ -354,7 +318,7 @@ class LocomotionController:
         problem = self._step_problem(state, j, p_feet, elapsed)
         if problem is None:
             return phase
-        sol = solve_step_qp(problem, self.config.step_qp, self._step_solver)
+        sol = step_events.solve_step_qp(problem, self.config.step_qp, self._step_solver)
         if not sol.ok:  # keep the last answer (a box-bounded convex QP: not seen)
             return phase
         self._step_offset[self.schedule.single_support_index(j)] = sol.offset

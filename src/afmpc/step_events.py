@@ -11,12 +11,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmpc.contact import DT_MAX_S, DT_MIN_S
 from afmpc.errors import ConfigError
+from afmpc.qp import QpSettings
+from afmpc.reference import StepPlan
 
 __all__ = [
     "LiftoffHold", "StepProblem", "StepQp", "StepSolution", "StepTiming", "can_lift_off", "solve_step_qp",
-    "step_qp_matrices", "time_to_reach",
+    "step_problem", "step_qp_matrices", "time_to_reach",
 ]
+
+#: Lowest CoM height above the stance foot the pendulum's omega = sqrt(g / h) reads [m].
+MIN_PENDULUM_HEIGHT_M = 0.2
+#: The step QP's solver settings (three variables, box bounds: DAQP ends on its exact optimum).
+STEP_QP_SETTINGS = QpSettings(eps_abs=1e-9, max_iter=100)
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,22 @@ class StepTiming:
     max_shorten: float = 0.15
     freeze_phase: float = 0.6
     min_remaining_s: float = 0.02
+
+    def duration_s(
+        self, omega: float, gap: float, reach: float, planned_s: float, elapsed_s: float, n_samples: int
+    ) -> float:
+        """The step's new duration [s] when xi - c is ``gap`` now, ``elapsed_s`` into a step of
+        ``n_samples`` planned to last ``planned_s``, and must be ``reach`` at touchdown."""
+        if gap <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
+            T = planned_s + self.max_lengthen_s
+        elif reach <= gap:  # already there
+            T = elapsed_s
+        else:
+            T = elapsed_s + np.log(reach / gap) / omega
+        T = np.clip(T, planned_s * (1.0 - self.max_shorten), planned_s + self.max_lengthen_s)
+        T = max(T, elapsed_s + self.min_remaining_s)
+        # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
+        return float(np.clip(T, n_samples * DT_MIN_S, n_samples * DT_MAX_S))
 
 
 @dataclass(frozen=True)
@@ -202,6 +226,45 @@ class StepSolution:
     offset: np.ndarray
     dcm_error: np.ndarray
     ok: bool
+
+
+def step_problem(
+    cfg: StepQp,
+    plan: StepPlan,
+    omega: float,
+    c: np.ndarray,
+    xi: np.ndarray,
+    b_plan: np.ndarray,
+    body_y: np.ndarray,
+    n_samples: int,
+    duration_s: float,
+    elapsed_s: float,
+    planned_s: float,
+) -> StepProblem:
+    """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
+    ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
+    (2,), xi (2,)), the plan's touchdown and its DCM offsets ``b_plan`` (2,) (x used; y with
+    ``lateral_offset`` "plan"), the body's (y, v_y)."""
+    side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
+    b_y = b_plan[1]
+    if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
+        b_y = -side * abs(plan.width_m) / (1.0 + np.exp(omega * plan.next_duration_s))
+    t_lo = max(1.0 - elapsed_s / duration_s, 0.0) * n_samples * DT_MIN_S  # the rest at the fastest
+    t_hi = max(n_samples * DT_MAX_S - elapsed_s, t_lo)
+    t_plan = planned_s - elapsed_s
+    x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
+    # sideways the foot stays within the leg's reach of the body's centre line at touchdown
+    y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
+    y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
+    return StepProblem(
+        omega=omega,
+        gap=xi - c,
+        reach=plan.foothold[:2] + np.array([b_plan[0], b_y]) - c,
+        t_plan_s=float(t_plan),
+        t_bounds_s=(float(t_lo), float(t_hi)),
+        offset_lo=np.array([x_lo, min(y_near, y_far) - plan.foothold[1]]),
+        offset_hi=np.array([x_hi, max(y_near, y_far) - plan.foothold[1]]),
+    )
 
 
 def step_qp_matrices(
