@@ -178,3 +178,25 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
     np.testing.assert_allclose(p_des[:2], target[:2], atol=1e-12)
     descend = ctl.config.swing.descend_mps
     assert p_des[2] == pytest.approx(target[2] - descend * late_s, abs=1e-9)
+
+
+def test_with_the_step_qp_the_footholds_are_the_plans_moved_by_the_qps_offset(plan, robot):
+    """The step QP replaces the tracker's correction: a body off its plan does not move the foot,
+    the QP's offset of that step does (and only that step's)."""
+    from afmpc.controller import StepQp
+
+    ref, schedule = PlanReference(plan), plan_schedule(plan)
+    ctl = LocomotionController(robot, schedule, ref, ControllerConfig(step_qp=StepQp(enabled=True)))
+    j = 2
+    foot = int(schedule.steps[j].swing_foot)
+    t = float(schedule.step_t[j]) + 1e-3
+    x = plan.interpolate(t)[0].copy()
+    x[3:5] += 0.05  # a body 5 cm off: the tracker's correction would move the foot
+    planned = ref.step_plan(j, schedule).foothold
+    assert np.allclose(ctl._foothold(j, foot, _body_state(t, x)), planned)
+    assert not np.allclose(ref.foothold(j, foot, _body_state(t, x), schedule), planned)
+    ctl._step_offset[schedule.single_support_index(j)] = np.array([0.01, -0.02])
+    moved = ctl._foothold(j, foot, _body_state(t, x))
+    assert np.allclose(moved - planned, [0.01, -0.02, 0.0])
+    later = ctl._foothold(j + 1, 1 - foot, _body_state(t, x))
+    assert np.allclose(later, ref.step_plan(j + 1, schedule).foothold)
