@@ -39,6 +39,7 @@ class StepTiming:
     centre of pressure c: its divergent component xi = x + v/omega grows as
     c + (xi - c) exp(omega t), so the touchdown comes when xi reaches the next foothold plus the
     plan's offset of xi from it at that touchdown. The plan's reference is then followed by step phase.
+    These are the rules :class:`StepQp` replaces when it is enabled.
 
     Attributes:
         enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
@@ -100,6 +101,8 @@ class LiftoffHold:
     contact only) crossed 2/10 at 0.5 m/s but 2/10 instead of 9/10 at 1.0 m/s (the landing foot
     bounced, contact flickering in and out of stance). A second test, the sideways DCM error
     grown over the step within the foothold's 0.10 m slack, cost a course at 1.0 m/s (2 seeds).
+    With :class:`StepQp` the test reads the QP's bounds: the longest step n DT_MAX_S, the foothold
+    as far back as the stone lets it go (the QP cannot then meet the touchdown condition).
 
     Attributes:
         enabled: hold lift-offs (only with a reference that provides ``touchdown_dcm``).
