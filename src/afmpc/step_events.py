@@ -159,6 +159,14 @@ class StepQp:
     nominal LIP gait's: for feet alternating w apart, the DCM lands w / (1 + exp(omega T_next))
     inside the new foothold.
 
+    Measured (decision seeds 9200-9239, generated courses of 6-10 stones, start platform 0.6-1.6 m,
+    optimized mode; off/on): 0.5 m/s 4/40 -> 14/40 crossed, 1.0 m/s 36/40 -> 37/40, 2.0 m/s
+    28/40 -> 34/40 (trunk tilted 6 -> 1, too low 1 -> 0, touchdowns off a stone top 5 -> 5). The
+    median touchdown foot pitch of the crossings rose at 1.0 m/s (0.055 -> 0.086 rad; 2.0 m/s: 0.140
+    -> 0.122), and on the end-to-end test's course (seed 5017, 2.0 m/s) it is 0.138 rad against the
+    test's 0.10, so the QP is off by default. The plan's sideways DCM offset instead of the LIP
+    gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
+
     Attributes:
         enabled: replace the rules (``StepTiming``'s clips and freeze, the tracker's foothold
             correction and its slacks) by this QP (only with a reference that has a plan).
