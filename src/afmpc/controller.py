@@ -7,78 +7,28 @@ In the *MPC-only* mode the stance torques are tau = -J^T u (the authors' earlier
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from afmpc import step_events
 from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
+from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
-from afmpc.errors import ConfigError
-from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
+from afmpc.gait import DT_MAX_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
-from afmpc.mpc import Horizon, Mpc, MpcConfig, MpcSolution
+from afmpc.mpc import Horizon, Mpc, MpcSolution
+from afmpc.qp import QpSolver
 from afmpc.reference import Reference
-from afmpc.step_events import LiftoffHold, StepTiming, can_lift_off
-from afmpc.swing import SwingConfig, swing_force, swing_shape, swing_trajectory
+from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
+from afmpc.swing import swing_force, swing_shape, swing_trajectory
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
-from afmpc.wbc import Wbc, WbcConfig
+from afmpc.wbc import Wbc
 
-__all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepTiming"]
+__all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepQp", "StepTiming"]
 
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Settings of the whole loop.
-
-    Attributes:
-        controller: "mpc+wbc" (the paper's) or "mpc" (MPC forces mapped by tau = -J^T u).
-        mpc, wbc, swing: the parts' settings.
-        swing_bias_compensation: add the swing leg's inverse-dynamics torques (the swing rows of
-            eq. 14: gravity, Coriolis and, with ``swing_feedforward``, the planned acceleration) to the
-            Cartesian PD torques of eq. 15; the legs carry 47 % of the mass.
-        swing_feedforward: give the WBC the swing feet's planned accelerations as a task between
-            the contacts and the body, so that the stance leg's torques anticipate the swinging
-            leg's reaction on the trunk. Off by default: on flat ground at 1.5 m/s it made the
-            trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell; on the courses
-            of seeds 5010-5019 (optimized, 1.0/1.5/2.0 m/s) off: 5, 10, 7 of 10; on: 2, 0, 0, and
-            with the swing foot's drift Jdot v in the task (the foot then follows its path: rms
-            lag at 2.0 m/s 5.5 -> 2.6 cm along x) 0, 0, 0, mostly by trunk pitch. A line foot on a
-            stone cannot react the moment of a leg accelerated at a few hundred m/s^2; the legs
-            (47 % of the mass) swinging late and low under the PD alone is what today's gait and
-            gains rely on.
-        mpc_com_offset: tell the MPC where the whole robot's CoM is relative to the trunk's, so its
-            rigid body feels the moment of the legs' weight (with a leg lifted, 2.6 kg hang 8 cm
-            to the side); the paper's model has massless legs.
-        touchdown_phase: a scheduled stance foot counts as in contact before it touches only
-            after this fraction of its stance (late touchdown keeps it descending until then).
-        step_timing: online step timing (:class:`StepTiming`).
-        mpc_whole_com: give the MPC the whole robot's CoM position and velocity (less the offset it
-            has from the trunk's CoM when the controller starts, so the trunk reference still fits)
-            instead of the trunk's. The contact forces accelerate the whole CoM, the model's
-            m pddot = sum F + m g; the trunk's CoM is shaken by every swing (the legs are 47 % of
-            the mass): on a stepping-stone run its velocity differed from the CoM's by 0.08 m/s rms,
-            0.32 m/s peak, and its acceleration missed the forces' prediction by 3.1 m/s^2 rms along
-            x (the whole CoM: 1.4 m/s^2).
-    """
-
-    controller: str = "mpc+wbc"
-    mpc: MpcConfig = field(default_factory=MpcConfig)
-    wbc: WbcConfig = field(default_factory=WbcConfig)
-    swing: SwingConfig = field(default_factory=SwingConfig)
-    swing_bias_compensation: bool = True
-    swing_feedforward: bool = False
-    mpc_com_offset: bool = True
-    touchdown_phase: float = 0.4
-    mpc_whole_com: bool = True
-    step_timing: StepTiming = field(default_factory=StepTiming)
-    liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
-
-    def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 
 
 @dataclass
@@ -130,6 +80,8 @@ class LocomotionController:
         self._foot_extent = FootExtent(limits.toe_m + sw.clear_x_m, limits.heel_m + sw.clear_x_m)
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
+        self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
+        self._step_solver = QpSolver(step_events.STEP_QP_SETTINGS)
         self.mpc_failures = 0
         self.wbc_failures = 0
 
@@ -159,7 +111,7 @@ class LocomotionController:
                 else:
                     p = footholds.get((landing, foot))
                     if p is None:
-                        p = self.reference.foothold(landing, foot, state, self.schedule)
+                        p = self._foothold(landing, foot, state)
                         footholds[landing, foot] = p
                     out[n, foot] = p
         return out
@@ -195,21 +147,58 @@ class LocomotionController:
         x0[9:12] = vcom
         return x0, self._com_offset0
 
+    def _lip(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """In single-support step j: (omega, c (2,), xi (2,)) of the pendulum about the stance foot's
+        centre of pressure c (sideways the foot itself: a line foot has no roll moment), xi = x +
+        v / omega of the whole CoM (see :class:`StepTiming`)."""
+        stance = 1 - self.schedule.step_at(j).swing_foot
+        x0, _ = self._mpc_state(state)
+        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
+        omega = float(np.sqrt(GRAVITY_MPS2 / max(h, step_events.MIN_PENDULUM_HEIGHT_M)))
+        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
+        c = p_feet[stance, :2].copy()
+        c[0] += 0.0 if cop is None else 0.5 * (cop[0] + cop[1])
+        return omega, c, x0[3:5] + x0[9:11] / omega
+
     def _pendulum(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, float, float] | None:
         """Along x in single-support step j: (omega, xi - c, p_next + d_plan - c) of the pendulum
         about the stance foot's centre of pressure c (see :class:`StepTiming`); None without a plan."""
-        swing = self.schedule.step_at(j).swing_foot
-        stance = 1 - swing
-        x0, _ = self._mpc_state(state)
-        h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
-        omega = np.sqrt(GRAVITY_MPS2 / max(h, 0.2))
+        omega, c, xi = self._lip(state, j, p_feet)
         d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
         if d_plan is None:
             return None
-        cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
-        c = p_feet[stance, 0] + (0.0 if cop is None else 0.5 * (cop[0] + cop[1]))
-        target = self.reference.foothold(j, swing, state, self.schedule)[0]
-        return float(omega), float(x0[3] + x0[9] / omega - c), float(target + d_plan - c)
+        target = self.reference.foothold(j, self.schedule.step_at(j).swing_foot, state, self.schedule)[0]
+        return omega, float(xi[0] - c[0]), float(target + d_plan - c[0])
+
+    def _foothold(self, step_index: int, foot: int, state: RobotState) -> np.ndarray:
+        """Touchdown point (3,) of ``foot`` ending step ``step_index``: with the step QP the plan's
+        foothold moved by the QP's offset (the plan's until the QP has sized that step), otherwise
+        (or past the plan) the reference's."""
+        if self.config.step_qp.enabled:
+            plan = self.reference.step_plan(step_index, self.schedule)
+            if plan is not None:
+                p = plan.foothold.copy()
+                p[:2] += self._step_offset.get(self.schedule.single_support_index(step_index), 0.0)
+                return p
+        return self.reference.foothold(step_index, foot, state, self.schedule)
+
+    def _step_problem(
+        self, state: RobotState, j: int, p_feet: np.ndarray, elapsed_s: float
+    ) -> StepProblem | None:
+        """The step QP's data (:class:`StepQp`) for single-support step j, ``elapsed_s`` into it;
+        None without a plan."""
+        plan = self.reference.step_plan(j, self.schedule)
+        omega, c, xi = self._lip(state, j, p_feet)
+        b_x = self.reference.touchdown_dcm(j, omega, self.schedule)
+        if plan is None or b_x is None:
+            return None
+        b_plan = np.array([b_x, self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)])
+        x0, _ = self._mpc_state(state)
+        step = self.schedule.step_at(j)
+        return step_events.step_problem(
+            self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],
+            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j],
+        )
 
     def _longest_step(self, j: int, lengthen_s: float) -> float:
         """Step j's planned duration lengthened by ``lengthen_s``, within the dt bounds [s]."""
@@ -232,11 +221,19 @@ class LocomotionController:
             return phase  # after a settle phase, or a foot in the air: the clock decides
         if held and prev.duration_s + prev.dt_s > cfg.max_s + 1e-9:
             return phase
-        pend = self._pendulum(state, j, p_feet)
-        if pend is None:
-            return phase
-        omega, gap, reach = pend
-        t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
+        if self.config.step_qp.enabled:
+            # the step QP's own bounds: its longest step, and the foothold as far back as it may go
+            problem = self._step_problem(state, j, p_feet, 0.0)
+            if problem is None:
+                return phase
+            omega, gap, reach = problem.omega, problem.gap[0], problem.reach[0] + problem.offset_lo[0]
+            t_max = problem.t_bounds_s[1]
+        else:
+            pend = self._pendulum(state, j, p_feet)
+            if pend is None:
+                return phase
+            omega, gap, reach = pend
+            t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
         if can_lift_off(gap, reach, omega, t_max):
             return phase
         self.set_schedule(self.schedule.with_double_support(j - 1 if held else j, step.dt_s))
@@ -255,25 +252,35 @@ class LocomotionController:
         pend = self._pendulum(state, j, p_feet)
         if pend is None:
             return phase
-        omega, den, num = pend
-        planned = self._planned_duration[j]
         elapsed = state.t - phase.t_step_start_s
-        if den <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
-            T = planned + cfg.max_lengthen_s
-        elif num <= den:  # already there
-            T = elapsed
-        else:
-            T = elapsed + np.log(num / den) / omega
-        T = np.clip(T, planned * (1.0 - cfg.max_shorten), planned + cfg.max_lengthen_s)
-        T = max(T, elapsed + cfg.min_remaining_s)
-        # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
-        T = float(np.clip(T, step.n_samples * DT_MIN_S, step.n_samples * DT_MAX_S))
-        if abs(T - step.duration_s) < 1e-3:
+        T = cfg.duration_s(*pend, self._planned_duration[j], elapsed, step.n_samples)
+        return self._resize(state, phase, T)
+
+    def _resize(self, state: RobotState, phase, duration_s: float):
+        """The current step lasting ``duration_s`` (unchanged within 1 ms); returns the gait phase."""
+        j, step = phase.step_index, phase.step
+        if abs(duration_s - step.duration_s) < 1e-3:
             return phase
         steps = list(self.schedule.steps)
-        steps[j] = Step(T / step.n_samples, step.n_samples, step.contact)
+        steps[j] = Step(duration_s / step.n_samples, step.n_samples, step.contact)
         self.set_schedule(GaitSchedule(steps))
         return self.schedule.phase_at(state.t)
+
+    def _adapt_step(self, state: RobotState, phase, p_feet: np.ndarray):
+        """Size the current step's remaining time and its foothold by the step QP (:class:`StepQp`);
+        returns the (new) gait phase."""
+        j, step = phase.step_index, phase.step
+        if step.swing_foot is None or j >= len(self.schedule.steps):
+            return phase
+        elapsed = state.t - phase.t_step_start_s
+        problem = self._step_problem(state, j, p_feet, elapsed)
+        if problem is None:
+            return phase
+        sol = step_events.solve_step_qp(problem, self.config.step_qp, self._step_solver)
+        if not sol.ok:  # keep the last answer (a box-bounded convex QP: not seen)
+            return phase
+        self._step_offset[self.schedule.single_support_index(j)] = sol.offset
+        return self._resize(state, phase, elapsed + sol.t_remaining_s)
 
     def _solve_mpc(self, state: RobotState, p_feet_now: np.ndarray, i0: int) -> None:
         k = self.config.mpc.horizon
@@ -325,7 +332,7 @@ class LocomotionController:
             if late and land in self._landing:
                 p1 = self._landing[land]
             else:
-                p1 = self.reference.foothold(landing_step, foot, state, self.schedule)
+                p1 = self._foothold(landing_step, foot, state)
                 self._landing[land] = p1
             T = phase.step.duration_s
             if late:
@@ -366,7 +373,10 @@ class LocomotionController:
         mpc_ms = 0.0
         if phase.sample_index != self._sample:
             phase = self._hold_liftoff(state, phase, p_feet)
-            phase = self._adapt_timing(state, phase, p_feet)
+            if cfg.step_qp.enabled:
+                phase = self._adapt_step(state, phase, p_feet)
+            else:
+                phase = self._adapt_timing(state, phase, p_feet)
             self._sample = phase.sample_index
             self._solve_mpc(state, p_feet, phase.sample_index)
             solved = True

@@ -11,7 +11,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LiftoffHold", "StepTiming", "can_lift_off", "time_to_reach"]
+from afmpc.contact import DT_MAX_S, DT_MIN_S
+from afmpc.errors import ConfigError
+from afmpc.qp import QpSettings
+from afmpc.reference import StepPlan
+
+__all__ = [
+    "LiftoffHold", "StepProblem", "StepQp", "StepSolution", "StepTiming", "can_lift_off", "solve_step_qp",
+    "step_problem", "step_qp_matrices", "time_to_reach",
+]
+
+#: Lowest CoM height above the stance foot the pendulum's omega = sqrt(g / h) reads [m].
+MIN_PENDULUM_HEIGHT_M = 0.2
+#: The step QP's solver settings (three variables, box bounds: DAQP ends on its exact optimum).
+STEP_QP_SETTINGS = QpSettings(eps_abs=1e-9, max_iter=100)
 
 
 @dataclass(frozen=True)
@@ -26,6 +39,7 @@ class StepTiming:
     centre of pressure c: its divergent component xi = x + v/omega grows as
     c + (xi - c) exp(omega t), so the touchdown comes when xi reaches the next foothold plus the
     plan's offset of xi from it at that touchdown. The plan's reference is then followed by step phase.
+    These are the rules :class:`StepQp` replaces when it is enabled.
 
     Attributes:
         enabled: adapt the step durations of a reference that provides ``touchdown_dcm``.
@@ -49,6 +63,22 @@ class StepTiming:
     freeze_phase: float = 0.6
     min_remaining_s: float = 0.02
 
+    def duration_s(
+        self, omega: float, gap: float, reach: float, planned_s: float, elapsed_s: float, n_samples: int
+    ) -> float:
+        """The step's new duration [s] when xi - c is ``gap`` now, ``elapsed_s`` into a step of
+        ``n_samples`` planned to last ``planned_s``, and must be ``reach`` at touchdown."""
+        if gap <= 1e-3:  # the CoM will not pass the centre of pressure: as long as allowed
+            T = planned_s + self.max_lengthen_s
+        elif reach <= gap:  # already there
+            T = elapsed_s
+        else:
+            T = elapsed_s + np.log(reach / gap) / omega
+        T = np.clip(T, planned_s * (1.0 - self.max_shorten), planned_s + self.max_lengthen_s)
+        T = max(T, elapsed_s + self.min_remaining_s)
+        # the sampling time stays inside the MPC's bounds (eq. 6h), whatever the pendulum says
+        return float(np.clip(T, n_samples * DT_MIN_S, n_samples * DT_MAX_S))
+
 
 @dataclass(frozen=True)
 class LiftoffHold:
@@ -71,6 +101,8 @@ class LiftoffHold:
     contact only) crossed 2/10 at 0.5 m/s but 2/10 instead of 9/10 at 1.0 m/s (the landing foot
     bounced, contact flickering in and out of stance). A second test, the sideways DCM error
     grown over the step within the foothold's 0.10 m slack, cost a course at 1.0 m/s (2 seeds).
+    With :class:`StepQp` the test reads the QP's bounds: the longest step n DT_MAX_S, the foothold
+    as far back as the stone lets it go (the QP cannot then meet the touchdown condition).
 
     Attributes:
         enabled: hold lift-offs (only with a reference that provides ``touchdown_dcm``).
@@ -99,3 +131,185 @@ def can_lift_off(gap_m: float, reach_m: float, omega: float, longest_step_s: flo
     """Whether a single support of at most ``longest_step_s`` brings the divergent component from
     ``gap_m`` to ``reach_m`` ahead of the stance foot's centre of pressure (:class:`LiftoffHold`)."""
     return time_to_reach(gap_m, reach_m, omega) <= longest_step_s
+
+
+@dataclass(frozen=True)
+class StepQp:
+    """Step adaptation as one small QP per MPC sample (Khadiv et al. 2016, Griffin et al. 2017).
+
+    In single support the divergent component xi = x + v/omega of the linear inverted pendulum about
+    the stance foot's centre of pressure c runs away as xi(t) - c = (xi - c) exp(omega t), on both
+    axes (a line foot has no roll moment: sideways c is the foot itself). With sigma =
+    exp(omega T_remaining) and the next foothold p_next = p_plan + d, the touchdown condition
+    xi_td = p_next + b (b: the DCM's offset from the foothold the gait needs at that touchdown) is
+    linear in (sigma, d_x, d_y):  (xi - c) sigma - d = p_plan + b - c.  The QP
+
+        min ((T - T_plan) / duration_scale_s)^2 + sum_a (d_a / foothold_scale_a)^2
+            + sum_a (r_a / dcm_scale_m)^2,   r = (xi - c) sigma - d - (p_plan + b - c),
+
+    with T - T_plan linearised as (sigma - sigma_plan) / (omega sigma_plan), trades a longer or
+    shorter step against a moved foothold and a DCM offset missed at touchdown. Every term is a
+    squared deviation over the deviation counted as "one unit" of cost, so only the ratios of the
+    scales matter; they were set a priori (not tuned on any seed). Bounds are physical: sigma
+    within exp(omega [T_min, T_max] remaining), T_max from the MPC's longest sampling time
+    (n DT_MAX_S for a step of n samples) and T_min the rest of the swing at the MPC's shortest
+    (1 - phase) n DT_MIN_S, so a swing far along is not cut short (what the old freeze guarded);
+    d_x keeps the sole over the nominal stone top with a margin (or on its platform); d_y keeps the
+    foot within the leg's sideways reach of the body. b is the plan's along x; sideways the
+    nominal LIP gait's: for feet alternating w apart, the DCM lands w / (1 + exp(omega T_next))
+    inside the new foothold.
+
+    Measured (decision seeds 9200-9239, generated courses of 6-10 stones, start platform 0.6-1.6 m,
+    optimized mode; off/on): 0.5 m/s 4/40 -> 14/40 crossed, 1.0 m/s 36/40 -> 37/40, 2.0 m/s
+    28/40 -> 34/40 (trunk tilted 6 -> 1, too low 1 -> 0, touchdowns off a stone top 5 -> 5). The
+    median touchdown foot pitch of the crossings rose at 1.0 m/s (0.055 -> 0.086 rad; 2.0 m/s: 0.140
+    -> 0.122), and on the end-to-end test's course (seed 5017, 2.0 m/s) it is 0.138 rad against the
+    test's 0.10, so the QP is off by default. The plan's sideways DCM offset instead of the LIP
+    gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
+
+    Attributes:
+        enabled: replace the rules (``StepTiming``'s clips and freeze, the tracker's foothold
+            correction and its slacks) by this QP (only with a reference that has a plan).
+        duration_scale_s: a step duration deviation worth one unit [s]: 0.02 s, the MPC's shortest
+            sampling time (DT_MIN_S), so retiming by one fine sample per knot costs as much as:
+        foothold_scale_x_m: a foothold moved by this along the course [m]: 0.014 m, the centre of
+            pressure's half range on a nominal stone (0.4 x 0.035 m): a foothold off by that uses
+            the stance's whole ankle authority.
+        foothold_scale_y_m: sideways [m]: 0.05 m, a quarter of the leg's sideways reach range
+            (``max_width_m`` - ``TrackingConfig.min_width_m``); the stones are 0.6 m wide.
+        dcm_scale_m: a DCM offset missed at touchdown worth one unit [m]: 0.005 m, a third of the
+            centre of pressure's half range, so the touchdown condition is nearly always met and
+            the QP chooses how (the next stance's CoP must absorb what is missed).
+        max_width_m: farthest a foot lands to its side of the body's centre line [m]: the hip-roll
+            joint 0.08 m out (robot.md: 0.047 + 0.015 + 0.018) plus the 0.48 m leg at the hip
+            roll's 0.31 rad limit (0.48 sin 0.31 = 0.146): 0.22 m.
+        min_width_m: nearest a foot lands to its side of the body's centre line [m] (the feet must
+            not cross under the body; as ``TrackingConfig.min_width_m``).
+        lateral_offset: "lip" (the nominal LIP gait's sideways DCM offset, above) or "plan" (the
+            plan's, as along x).
+    """
+
+    enabled: bool = False
+    duration_scale_s: float = 0.02
+    foothold_scale_x_m: float = 0.014
+    foothold_scale_y_m: float = 0.05
+    dcm_scale_m: float = 0.005
+    max_width_m: float = 0.22
+    min_width_m: float = 0.04
+    lateral_offset: str = "lip"
+
+    def __post_init__(self) -> None:
+        scales = (self.duration_scale_s, self.foothold_scale_x_m, self.foothold_scale_y_m, self.dcm_scale_m)
+        if min(scales) <= 0.0:
+            raise ConfigError("the step QP's scales must be > 0")
+        if self.lateral_offset not in ("lip", "plan"):
+            raise ConfigError(f"lateral_offset must be 'lip' or 'plan', got {self.lateral_offset!r}")
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One sample's step QP data (x, y per array) [m, s].
+
+    Attributes:
+        omega: the pendulum's natural frequency sqrt(g / h) [1/s].
+        gap: xi - c now (2,) [m].
+        reach: p_plan + b - c (2,) [m]: where xi - c must be at touchdown with the planned foothold.
+        t_plan_s: the planned remaining duration of the step [s] (may be <= 0 when overdue).
+        t_bounds_s: (shortest, longest) remaining duration [s].
+        offset_lo, offset_hi: bounds (2,) of the foothold offset d from the planned foothold [m].
+    """
+
+    omega: float
+    gap: np.ndarray
+    reach: np.ndarray
+    t_plan_s: float
+    t_bounds_s: tuple[float, float]
+    offset_lo: np.ndarray
+    offset_hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepSolution:
+    """The step QP's answer: remaining duration [s], foothold offset (2,) [m], the DCM offset
+    missed at touchdown r (2,) [m], and whether the solver reported an optimum."""
+
+    t_remaining_s: float
+    offset: np.ndarray
+    dcm_error: np.ndarray
+    ok: bool
+
+
+def step_problem(
+    cfg: StepQp,
+    plan: StepPlan,
+    omega: float,
+    c: np.ndarray,
+    xi: np.ndarray,
+    b_plan: np.ndarray,
+    body_y: np.ndarray,
+    n_samples: int,
+    duration_s: float,
+    elapsed_s: float,
+    planned_s: float,
+) -> StepProblem:
+    """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
+    ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
+    (2,), xi (2,)), the plan's touchdown and its DCM offsets ``b_plan`` (2,) (x used; y with
+    ``lateral_offset`` "plan"), the body's (y, v_y)."""
+    side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
+    b_y = b_plan[1]
+    if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
+        b_y = -side * abs(plan.width_m) / (1.0 + np.exp(omega * plan.next_duration_s))
+    t_lo = max(1.0 - elapsed_s / duration_s, 0.0) * n_samples * DT_MIN_S  # the rest at the fastest
+    t_hi = max(n_samples * DT_MAX_S - elapsed_s, t_lo)
+    t_plan = planned_s - elapsed_s
+    x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
+    # sideways the foot stays within the leg's reach of the body's centre line at touchdown
+    y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
+    y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
+    return StepProblem(
+        omega=omega,
+        gap=xi - c,
+        reach=plan.foothold[:2] + np.array([b_plan[0], b_y]) - c,
+        t_plan_s=float(t_plan),
+        t_bounds_s=(float(t_lo), float(t_hi)),
+        offset_lo=np.array([x_lo, min(y_near, y_far) - plan.foothold[1]]),
+        offset_hi=np.array([x_hi, max(y_near, y_far) - plan.foothold[1]]),
+    )
+
+
+def step_qp_matrices(
+    problem: StepProblem, cfg: StepQp
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The QP in z = (sigma, d_x, d_y) as 1/2 z^T H z + g^T z with bounds lo <= z <= hi: the
+    weighted least squares ||M z - q||^2 of :class:`StepQp` (H = 2 M^T M, g = -2 M^T q)."""
+    om = problem.omega
+    t_lo, t_hi = problem.t_bounds_s
+    t_hi = max(t_hi, t_lo)
+    t_plan = float(np.clip(problem.t_plan_s, t_lo, t_hi))
+    sigma_plan = float(np.exp(om * t_plan))
+    k_t = 1.0 / (om * sigma_plan * cfg.duration_scale_s)  # d(T)/d(sigma) at the plan, per scale
+    k_b = 1.0 / cfg.dcm_scale_m
+    M = np.array(
+        [
+            [k_t, 0.0, 0.0],
+            [0.0, 1.0 / cfg.foothold_scale_x_m, 0.0],
+            [0.0, 0.0, 1.0 / cfg.foothold_scale_y_m],
+            [k_b * problem.gap[0], -k_b, 0.0],
+            [k_b * problem.gap[1], 0.0, -k_b],
+        ]
+    )
+    q = np.array([k_t * sigma_plan, 0.0, 0.0, k_b * problem.reach[0], k_b * problem.reach[1]])
+    lo = np.array([np.exp(om * t_lo), *np.minimum(problem.offset_lo, problem.offset_hi)])
+    hi = np.array([np.exp(om * t_hi), *problem.offset_hi])
+    return 2.0 * M.T @ M, -2.0 * M.T @ q, lo, hi
+
+
+def solve_step_qp(problem: StepProblem, cfg: StepQp, solver) -> StepSolution:
+    """Solve :class:`StepQp`'s problem with ``solver`` (an :class:`afmpc.qp.QpSolver`)."""
+    H, g, lo, hi = step_qp_matrices(problem, cfg)
+    sol = solver.solve("step", H, g, None, None, np.eye(3), lo, hi)
+    z = np.clip(sol.x, lo, hi)  # within the solver's tolerance of the box already
+    sigma, d = float(z[0]), z[1:].copy()
+    r = problem.gap * sigma - d - problem.reach
+    return StepSolution(float(np.log(sigma) / problem.omega), d, r, bool(sol.found))

@@ -1,0 +1,69 @@
+"""Settings of the whole control loop (:class:`afmpc.controller.LocomotionController`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from afmpc.errors import ConfigError
+from afmpc.mpc import MpcConfig
+from afmpc.step_events import LiftoffHold, StepQp, StepTiming
+from afmpc.swing import SwingConfig
+from afmpc.types import CONTROLLERS
+from afmpc.wbc import WbcConfig
+
+__all__ = ["ControllerConfig"]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of the whole loop.
+
+    Attributes:
+        controller: "mpc+wbc" (the paper's) or "mpc" (MPC forces mapped by tau = -J^T u).
+        mpc, wbc, swing: the parts' settings.
+        swing_bias_compensation: add the swing leg's inverse-dynamics torques (the swing rows of
+            eq. 14: gravity, Coriolis and, with ``swing_feedforward``, the planned acceleration) to the
+            Cartesian PD torques of eq. 15; the legs carry 47 % of the mass.
+        swing_feedforward: give the WBC the swing feet's planned accelerations as a task between
+            the contacts and the body, so that the stance leg's torques anticipate the swinging
+            leg's reaction on the trunk. Off by default: on flat ground at 1.5 m/s it made the
+            trunk yaw more (0.5 rad vs 0.1 rad at dt = 0.02 s) and the robot fell; on the courses
+            of seeds 5010-5019 (optimized, 1.0/1.5/2.0 m/s) off: 5, 10, 7 of 10; on: 2, 0, 0, and
+            with the swing foot's drift Jdot v in the task (the foot then follows its path: rms
+            lag at 2.0 m/s 5.5 -> 2.6 cm along x) 0, 0, 0, mostly by trunk pitch. A line foot on a
+            stone cannot react the moment of a leg accelerated at a few hundred m/s^2; the legs
+            (47 % of the mass) swinging late and low under the PD alone is what today's gait and
+            gains rely on.
+        mpc_com_offset: tell the MPC where the whole robot's CoM is relative to the trunk's, so its
+            rigid body feels the moment of the legs' weight (with a leg lifted, 2.6 kg hang 8 cm
+            to the side); the paper's model has massless legs.
+        touchdown_phase: a scheduled stance foot counts as in contact before it touches only
+            after this fraction of its stance (late touchdown keeps it descending until then).
+        step_timing: online step timing (:class:`StepTiming`).
+        step_qp: step timing and footholds by one QP per sample (:class:`StepQp`); when enabled it
+            replaces ``step_timing`` and the reference's foothold correction.
+        mpc_whole_com: give the MPC the whole robot's CoM position and velocity (less the offset it
+            has from the trunk's CoM when the controller starts, so the trunk reference still fits)
+            instead of the trunk's. The contact forces accelerate the whole CoM, the model's
+            m pddot = sum F + m g; the trunk's CoM is shaken by every swing (the legs are 47 % of
+            the mass): on a stepping-stone run its velocity differed from the CoM's by 0.08 m/s rms,
+            0.32 m/s peak, and its acceleration missed the forces' prediction by 3.1 m/s^2 rms along
+            x (the whole CoM: 1.4 m/s^2).
+    """
+
+    controller: str = "mpc+wbc"
+    mpc: MpcConfig = field(default_factory=MpcConfig)
+    wbc: WbcConfig = field(default_factory=WbcConfig)
+    swing: SwingConfig = field(default_factory=SwingConfig)
+    swing_bias_compensation: bool = True
+    swing_feedforward: bool = False
+    mpc_com_offset: bool = True
+    touchdown_phase: float = 0.4
+    mpc_whole_com: bool = True
+    step_timing: StepTiming = field(default_factory=StepTiming)
+    liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
+    step_qp: StepQp = field(default_factory=StepQp)
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
