@@ -237,3 +237,13 @@ def test_compare_bad_option_is_an_argparse_error(tmp_path, capsys, argv) -> None
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1].startswith("afmpc compare: error:") and "Traceback" not in err
+
+
+def test_step_qp_option_reaches_the_controller() -> None:
+    """--step-qp (CourseTask.step_qp) turns the step QP on in the walk's controller, and only then;
+    it is part of the task's key, so records of the two configurations never mix."""
+    on = CourseTask(mode="optimized", seed=1, step_qp=True)
+    off = CourseTask(mode="optimized", seed=1)
+    assert sweep.walk_options(on).controller.step_qp.enabled
+    assert not sweep.walk_options(off).controller.step_qp.enabled
+    assert on.key != off.key

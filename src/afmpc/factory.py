@@ -43,6 +43,7 @@ from afmpc.reference import (
     ramp_for_speed,
     step_dt_for_speed,
 )
+from afmpc.step_events import StepQp
 from afmpc.terrain import Stone, Terrain
 from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
 from afmpc.types import MODES, RobotState
@@ -52,14 +53,17 @@ COURSE_RAMP_S = 1.0
 
 
 def controller_config(
-    controller: str = "mpc+wbc", mpc_inertia: tuple[float, float, float] | None = None
+    controller: str = "mpc+wbc",
+    mpc_inertia: tuple[float, float, float] | None = None,
+    step_qp: bool = False,
 ) -> ControllerConfig:
-    """Default settings with the two choices the command line exposes: the torque mapping and the
-    MPC rigid body's inertia (diagonal, kg m^2; None: the authors')."""
+    """Default settings with the three choices the command line exposes: the torque mapping, the
+    MPC rigid body's inertia (diagonal, kg m^2; None: the authors') and the step QP instead of the
+    step-timing and foothold rules (:class:`afmpc.step_events.StepQp`)."""
     mpc = MpcConfig()
     if mpc_inertia is not None:
         mpc = MpcConfig(srb=SrbParams(inertia_body=np.diag(mpc_inertia)))
-    return ControllerConfig(controller=controller, mpc=mpc)
+    return ControllerConfig(controller=controller, mpc=mpc, step_qp=StepQp(enabled=step_qp))
 
 
 @dataclass(frozen=True)

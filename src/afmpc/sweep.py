@@ -92,6 +92,7 @@ class CourseTask:
         fixed_dt_s: MPC sampling time of the fixed mode and the manual mode's run-up [s].
         controller: "mpc+wbc" or "mpc".
         mpc_inertia: diagonal body inertia of the MPC's rigid body [kg m^2]; None: the default.
+        step_qp: the step QP instead of the step-timing and foothold rules (optimized mode).
         platform_m: start platform length of a generated course [m] (the run-up is about
             platform_m - 0.2); None: the generator's default (``CourseParams.start_length_m``).
     """
@@ -107,6 +108,7 @@ class CourseTask:
     controller: str = "mpc+wbc"
     mpc_inertia: tuple[float, float, float] | None = None
     platform_m: float | None = None
+    step_qp: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -227,7 +229,7 @@ def walk_options(task: CourseTask) -> WalkOptions:
         speed_mps=task.speed_mps,
         duration_s=task.duration_s,
         fixed_dt_s=task.fixed_dt_s,
-        controller=controller_config(task.controller, task.mpc_inertia),
+        controller=controller_config(task.controller, task.mpc_inertia, task.step_qp),
     )
 
 
@@ -242,6 +244,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "speed_cmd_mps": task.speed_mps,
         "platform_m": task.platform_m,
         "controller": task.controller,
+        "step_qp": task.step_qp,
         "git_revision": provenance.git_revision(),
     }
 

@@ -22,6 +22,11 @@ def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc")
     p.add_argument("--mpc-inertia", type=_inertia, default=None, metavar="IXX,IYY,IZZ",
                    help="body inertia of the MPC's rigid body in kg m^2 "
                         "(default: the authors' 0.5413,0.52,0.0691, which lumps in the legs)")
+    p.add_argument("--step-qp", action="store_true",
+                   help="optimized mode: size each step's remaining time and move its foothold by one "
+                        "small QP per MPC sample (linear-inverted-pendulum DCM step adaptation, the "
+                        "stone's extent as bounds) instead of the step-timing clips and foothold slacks "
+                        "(default: off)")
 
 
 _inertia = comma_list(
@@ -34,7 +39,7 @@ def controller_config(args: argparse.Namespace, controller: str | None = None) -
     """The controller options of a command's arguments (``controller`` overrides --controller)."""
     from afmpc.factory import controller_config as make_controller_config
 
-    return make_controller_config(controller or args.controller, args.mpc_inertia)
+    return make_controller_config(controller or args.controller, args.mpc_inertia, args.step_qp)
 
 
 def out_dir(path: Path) -> Path:

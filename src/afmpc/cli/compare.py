@@ -116,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
         args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
         speeds=speeds, platform_range_m=args.platform, duration_s=args.duration,
         fixed_dt_s=args.fixed_dt, controller=args.controller, mpc_inertia=args.mpc_inertia,
+        step_qp=args.step_qp,
     )
     records = run_sweep(tasks, workers, out / "results.jsonl", engine=engine)
     platform = ""
@@ -128,9 +129,12 @@ def run(args: argparse.Namespace) -> int:
         by_speed[f"{v:g}"] = summary
         text += (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
                  f"{args.stones_min}-{args.stones_max} stones{platform}) at {v:g} m/s, {args.controller}"
+                 f"{', step QP' if args.step_qp else ''}"
                  f"\n\n{markdown_table(summary)}\n")
     (out / "comparison.md").write_text(text, encoding="utf-8")
-    report = {"courses": args.courses, "seed": args.seed, "platform_m": args.platform}
+    report = {
+        "courses": args.courses, "seed": args.seed, "platform_m": args.platform, "step_qp": args.step_qp,
+    }
     if args.speeds is None:
         report.update(speed_mps=args.speed, modes=by_speed[f"{args.speed:g}"])
     else:
