@@ -65,7 +65,10 @@ def _rms(e: np.ndarray) -> float:
 
 def plan_tracking(log: dict[str, np.ndarray], tds: Sequence[Touchdown]) -> PlanTracking:
     """RMS CoM error against the logged reference (``p_ref``: the WBC's body target), RMS trunk
-    pitch, and the landing feet's pitch at their touchdowns (``foot_pitch`` channel)."""
+    pitch, and the landing feet's pitch at their touchdowns (``foot_pitch`` channel). Every contact
+    onset counts, the start's first contact and a foot's bounces (contacts after a few ms in the air)
+    included; these are nearly level and pull the median down (2026-12-15, seed 5017 at 2.0 m/s:
+    9 of 22 contacts, median 0.076 rad over all, 0.24 over the other 13)."""
     x, p_ref = log["x"], log["p_ref"]
     pitch_td = np.array([abs(log["foot_pitch"][td.tick, "LR".index(td.foot)]) for td in tds if td.tick >= 0])
     return PlanTracking(

@@ -164,7 +164,11 @@ class StepQp:
     28/40 -> 34/40 (trunk tilted 6 -> 1, too low 1 -> 0, touchdowns off a stone top 5 -> 5). The
     median touchdown foot pitch of the crossings rose at 1.0 m/s (0.055 -> 0.086 rad; 2.0 m/s: 0.140
     -> 0.122), and on the end-to-end test's course (seed 5017, 2.0 m/s) it is 0.138 rad against the
-    test's 0.10, so the QP is off by default. The plan's sideways DCM offset instead of the LIP
+    test's 0.10, so the QP is off by default (``afmpc walk/compare --step-qp`` turn it on). That
+    metric counts the first contact and bounces as touchdowns: over the landings after at least
+    50 ms in the air both paths land at a median 0.24 rad on that course (off: 13 of 22 contacts;
+    on: 13 of 18), so the off path meets the bound only through its extra contacts. The plan's
+    sideways DCM offset instead of the LIP
     gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
 
     Attributes:
