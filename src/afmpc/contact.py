@@ -31,6 +31,9 @@ DT_MAX_S = 0.05
 #: Longest single-support step period the planner and the policy modes use [s] (16 knots of
 #: DT_MAX_S): at 0.5 m/s the generator's longest gap (0.30 m) takes 0.6 s, a skipped stone more.
 MAX_STEP_PERIOD_S = 0.8
+#: Nearest a landing foot comes to the body's centre line, on its own side [m]: the feet must not
+#: cross under the body (the tracker's foothold correction and the step QP both keep it).
+MIN_STEP_WIDTH_M = 0.04
 #: Longest foothold-to-foothold step the leg reaches [m] (the planner's feasibility rule and the
 #: manual mode's longest step).
 MAX_STEP_LENGTH_M = 0.5

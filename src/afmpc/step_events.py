@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S
+from afmpc.contact import DT_MAX_S, DT_MIN_S, MIN_STEP_WIDTH_M
 from afmpc.errors import ConfigError
 from afmpc.qp import QpSettings
 from afmpc.reference import StepPlan
@@ -199,7 +199,7 @@ class StepQp:
     foothold_scale_y_m: float = 0.05
     dcm_scale_m: float = 0.005
     max_width_m: float = 0.22
-    min_width_m: float = 0.04
+    min_width_m: float = MIN_STEP_WIDTH_M
     lateral_offset: str = "lip"
 
     def __post_init__(self) -> None:

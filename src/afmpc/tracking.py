@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from afmpc.contact import ContactLimits
+from afmpc.contact import MIN_STEP_WIDTH_M, ContactLimits
 from afmpc.gait import GaitSchedule
 from afmpc.plan import Plan
 from afmpc.reference import Reference, StepPlan
@@ -58,7 +58,7 @@ class TrackingConfig:
     stone_slack_m: float = 0.015
     platform_slack_m: float = 0.10
     lateral_slack_m: float = 0.10
-    min_width_m: float = 0.04
+    min_width_m: float = MIN_STEP_WIDTH_M
     lateral_dcm: bool = True
     limits: ContactLimits = field(default_factory=ContactLimits)
 
