@@ -147,10 +147,13 @@ class LocomotionController:
         x0[9:12] = vcom
         return x0, self._com_offset0
 
-    def _lip(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """In single-support step j: (omega, c (2,), xi (2,)) of the pendulum about the stance foot's
-        centre of pressure c (sideways the foot itself: a line foot has no roll moment), xi = x +
-        v / omega of the whole CoM (see :class:`StepTiming`)."""
+    def _lip(
+        self, state: RobotState, j: int, p_feet: np.ndarray
+    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """In single-support step j: (omega, c (2,), xi (2,), x0) of the pendulum about the stance
+        foot's centre of pressure c (sideways the foot itself: a line foot has no roll moment),
+        xi = x + v / omega of the whole CoM (see :class:`StepTiming`), and the MPC state x0 it
+        read (:meth:`_mpc_state`)."""
         stance = 1 - self.schedule.step_at(j).swing_foot
         x0, _ = self._mpc_state(state)
         h = x0[5] + self._com_offset0[2] - p_feet[stance, 2]
@@ -158,12 +161,12 @@ class LocomotionController:
         cop = self.reference.stance_cop(j, stance, float(p_feet[stance, 0]), self.schedule)
         c = p_feet[stance, :2].copy()
         c[0] += 0.0 if cop is None else 0.5 * (cop[0] + cop[1])
-        return omega, c, x0[3:5] + x0[9:11] / omega
+        return omega, c, x0[3:5] + x0[9:11] / omega, x0
 
     def _pendulum(self, state: RobotState, j: int, p_feet: np.ndarray) -> tuple[float, float, float] | None:
         """Along x in single-support step j: (omega, xi - c, p_next + d_plan - c) of the pendulum
         about the stance foot's centre of pressure c (see :class:`StepTiming`); None without a plan."""
-        omega, c, xi = self._lip(state, j, p_feet)
+        omega, c, xi, _ = self._lip(state, j, p_feet)
         d_plan = self.reference.touchdown_dcm(j, omega, self.schedule)
         if d_plan is None:
             return None
@@ -188,12 +191,13 @@ class LocomotionController:
         """The step QP's data (:class:`StepQp`) for single-support step j, ``elapsed_s`` into it;
         None without a plan."""
         plan = self.reference.step_plan(j, self.schedule)
-        omega, c, xi = self._lip(state, j, p_feet)
+        if plan is None:
+            return None
+        omega, c, xi, x0 = self._lip(state, j, p_feet)
         b_x = self.reference.touchdown_dcm(j, omega, self.schedule)
-        if plan is None or b_x is None:
+        if b_x is None:
             return None
         b_plan = np.array([b_x, self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)])
-        x0, _ = self._mpc_state(state)
         step = self.schedule.step_at(j)
         return step_events.step_problem(
             self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],

@@ -61,6 +61,12 @@ def rot_z(yaw: float) -> np.ndarray:
     return pin.utils.rotate("z", float(yaw))
 
 
+def yaw_of(R: np.ndarray) -> float:
+    """Heading [rad] of a rotation matrix: the angle of its x axis about the world z axis (the yaw
+    of :func:`rpy_from_matrix`, without the other two angles)."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
 def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) [rad] of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     return pin.rpy.matrixToRpy(R)

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from afmpc.dynamics import foot_input_index
-from afmpc.model import N_LEG, RobotModel
+from afmpc.model import N_LEG, RobotModel, yaw_of
 from afmpc.qp import QpSolver
 from afmpc.types import BodyTarget
 from afmpc.wbc.config import WbcConfig, WbcResult
@@ -161,7 +161,7 @@ class Wbc:
 
         robot = self.robot
         R, p = robot.trunk_pose()
-        yaw = np.arctan2(R[1, 0], R[0, 0])  # as TickState.of and RobotModel.contact_jacobians
+        yaw = yaw_of(R)  # as TickState.of
         M = robot.mass_matrix()
         rows, rows_lo, rows_hi = self._contact_limit.foot_block
         e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ R.T)  # as BodyOrientationTask's

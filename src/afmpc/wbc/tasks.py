@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from afmpc.model import L_SELECT, RobotModel, rot_z
+from afmpc.model import L_SELECT, RobotModel, rot_z, yaw_of
 from afmpc.types import BodyTarget
 
 NV = 16
@@ -78,7 +78,7 @@ class TickState:
     def of(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> TickState:
         """The state of a model already updated for (q, v) (:meth:`RobotModel.update`)."""
         R, p = robot.trunk_pose()
-        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+        yaw = yaw_of(R)
         return cls(
             robot=robot,
             q=q,
