@@ -20,6 +20,10 @@ MIN_OVERLAP_M = 0.01
 #: The goal counts as reached when the trunk CoM is this far past the goal platform's near edge [m].
 GOAL_MARGIN_M = 0.3
 GOAL_REACHED = "reached the goal"
+#: A contact onset is a landing, for the touchdown foot pitch, after at least this long in the air
+#: [s]. A line foot bounces off its stone for 1-5 ms; swings last 47 ms or more (seed 5017 at 1.0
+#: and 2.0 m/s, 2026-12-15), so the threshold sits in the gap between the two.
+MIN_FLIGHT_S = 0.02
 
 
 def on_stone_top(terrain: Terrain, stone: int, x: float) -> bool:
@@ -35,12 +39,16 @@ def on_stone_top(terrain: Terrain, stone: int, x: float) -> bool:
 
 def touchdowns(log: dict[str, np.ndarray], terrain: Terrain | None = None) -> list[Touchdown]:
     """Every touchdown of the 1 kHz log, in time order: the first tick of each contact interval
-    after a swing, per foot (``on_stone`` needs the ``terrain``; without it, False)."""
+    after a swing or a bounce, per foot (``on_stone`` needs the ``terrain``; without it, False)."""
     out = []
     contact = log["contact"].astype(bool)
+    t = log["t"]
     for foot in range(2):
         onset = np.flatnonzero(contact[1:, foot] & ~contact[:-1, foot]) + 1
-        for i in onset:
+        # the first tick in the air before each onset (none for a foot that starts in the air)
+        lift = np.flatnonzero(~contact[1:, foot] & contact[:-1, foot]) + 1
+        before = np.searchsorted(lift, onset) - 1
+        for i, k in zip(onset, before, strict=True):
             p = log["foot"][i, foot]
             stone = int(log["stone"][i, foot])
             out.append(
@@ -53,6 +61,7 @@ def touchdowns(log: dict[str, np.ndarray], terrain: Terrain | None = None) -> li
                     stone=stone,
                     on_stone=terrain is not None and on_stone_top(terrain, stone, float(p[0])),
                     tick=int(i),
+                    flight_s=float(t[i] - t[lift[k]]) if k >= 0 else float("nan"),
                 )
             )
     out.sort(key=lambda td: td.t)
@@ -65,12 +74,13 @@ def _rms(e: np.ndarray) -> float:
 
 def plan_tracking(log: dict[str, np.ndarray], tds: Sequence[Touchdown]) -> PlanTracking:
     """RMS CoM error against the logged reference (``p_ref``: the WBC's body target), RMS trunk
-    pitch, and the landing feet's pitch at their touchdowns (``foot_pitch`` channel). Every contact
-    onset counts, the start's first contact and a foot's bounces (contacts after a few ms in the air)
-    included; these are nearly level and pull the median down (2026-12-15, seed 5017 at 2.0 m/s:
-    9 of 22 contacts, median 0.076 rad over all, 0.24 over the other 13)."""
+    pitch, and the landing feet's pitch at their touchdowns (``foot_pitch`` channel). Only landings
+    count for the foot pitch: touchdowns after at least MIN_FLIGHT_S in the air. A foot's first
+    contact of the run and its bounces are nearly level and, counted, pulled the median down (seed
+    5017 at 2.0 m/s, 2026-12-15: 9 of 22 contacts, median 0.076 rad over all, 0.24 over landings)."""
     x, p_ref = log["x"], log["p_ref"]
-    pitch_td = np.array([abs(log["foot_pitch"][td.tick, "LR".index(td.foot)]) for td in tds if td.tick >= 0])
+    landed = [td for td in tds if td.tick >= 0 and td.flight_s >= MIN_FLIGHT_S]
+    pitch_td = np.array([abs(log["foot_pitch"][td.tick, "LR".index(td.foot)]) for td in landed])
     return PlanTracking(
         rms_com_x_m=_rms(x[:, 3] - p_ref[:, 0]),
         rms_com_z_m=_rms(x[:, 5] - p_ref[:, 2]),

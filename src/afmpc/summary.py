@@ -45,7 +45,9 @@ class Touchdown:
     Attributes:
         t: time [s]; foot: "L" or "R"; x, y, z: foot_center position [m]; stone: index of the stone
         it touches (-1: none of them, e.g. the floor of a gap); on_stone: it touches the stone's top
-        with at least ``afmpc.metrics.MIN_OVERLAP_M`` of the foot; tick: index into the 1 kHz log.
+        with at least ``afmpc.metrics.MIN_OVERLAP_M`` of the foot; tick: index into the 1 kHz log;
+        flight_s: time the foot was in the air before it [s] (NaN for a foot's first contact of
+        the run): a landing after a swing, or a bounce of a few ms.
     """
 
     t: float
@@ -56,6 +58,7 @@ class Touchdown:
     stone: int
     on_stone: bool
     tick: int = -1
+    flight_s: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return {k: v for k, v in asdict(self).items() if k != "tick"}

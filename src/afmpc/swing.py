@@ -51,7 +51,12 @@ class SwingConfig:
             carried up by the level foot, Jacobian v_sole + omega x r) kept the foot level (median
             touchdown pitch 0.078/0.121/0.128 -> 0.032/0.042/0.080 rad at 1.0/1.5/2.0 m/s) but crossed
             43 instead of 50 of 60 courses and the trunk pitched more (RMS 0.093 -> 0.122 rad at
-            1.5 m/s; seeds 9300-9319): not kept.
+            1.5 m/s; seeds 9300-9319): not kept. Nor a stiffer pitch (30 N m/rad, kd 1), through
+            the foot's Jacobian or on the ankle joint alone: with the step QP on, seeds 9400-9414,
+            the landings' median pitch fell from 0.06/0.09/0.17/0.31 rad to 0.01-0.03 at
+            0.5/1.0/1.5/2.0 m/s, but 1+14+13+14 crossings of 60 became 2+9+9+4 (Jacobian) and
+            2+9+8+3 (ankle alone), nearly all the new failures a calf on a stone: a level foot
+            landing near a stone's rear edge slid back off it (seed 9402 at 1.0 m/s).
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
