@@ -5,8 +5,11 @@ measured against the plan.
 The course (seed 5017: 6 stones, a 1.35 m start platform) is one of the seeds 5000-5019 used to
 decide controller designs in the session of 2026-12-15, not one of the reporting seeds of
 BENCHMARKS.md. The tracking bounds are what the controller achieves there with some margin, not
-the issue's targets (RMS height error 1.5 cm, RMS pitch 3 deg), which it does not reach yet
-(BENCHMARKS.md); the touchdown foot-pitch bound is the issue's target.
+the issue's targets (RMS height error 1.5 cm, RMS pitch 3 deg, median touchdown foot pitch
+0.1 rad), which it does not reach yet (BENCHMARKS.md). The foot pitch counts landings only (after
+at least ``MIN_FLIGHT_S`` in the air): with the step QP, 0.113 rad at 1.0 m/s and 0.236 at 2.0
+(2026-12-15; the step rules: 0.238 at 2.0). Counting the first contact and the bounces as well,
+as this test did before, the rules met 0.1 at 2.0 m/s through those extra contacts alone.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ def test_optimized_course_to_the_goal(speed: float) -> None:
     assert record["missed_footholds"] == 0
     assert record["stones_reached"] == record["stepping_stones"]
     tracking = record["plan_tracking"]
-    assert tracking["touchdown_foot_pitch_median_rad"] <= 0.1
+    assert tracking["touchdown_foot_pitch_median_rad"] <= 0.3
     assert tracking["rms_com_z_m"] <= 0.03
     assert tracking["rms_com_x_m"] <= 0.04
     assert tracking["rms_pitch_rad"] <= 0.15

@@ -240,10 +240,10 @@ def test_compare_bad_option_is_an_argparse_error(tmp_path, capsys, argv) -> None
 
 
 def test_step_qp_option_reaches_the_controller() -> None:
-    """--step-qp (CourseTask.step_qp) turns the step QP on in the walk's controller, and only then;
-    it is part of the task's key, so records of the two configurations never mix."""
-    on = CourseTask(mode="optimized", seed=1, step_qp=True)
-    off = CourseTask(mode="optimized", seed=1)
+    """The step QP is on by default and --no-step-qp (CourseTask.step_qp=False) turns it off in the
+    walk's controller; it is part of the task's key, so records of the two configurations never mix."""
+    on = CourseTask(mode="optimized", seed=1)
+    off = CourseTask(mode="optimized", seed=1, step_qp=False)
     assert sweep.walk_options(on).controller.step_qp.enabled
     assert not sweep.walk_options(off).controller.step_qp.enabled
     assert on.key != off.key

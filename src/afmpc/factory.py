@@ -55,7 +55,7 @@ COURSE_RAMP_S = 1.0
 def controller_config(
     controller: str = "mpc+wbc",
     mpc_inertia: tuple[float, float, float] | None = None,
-    step_qp: bool = False,
+    step_qp: bool = True,
 ) -> ControllerConfig:
     """Default settings with the three choices the command line exposes: the torque mapping, the
     MPC rigid body's inertia (diagonal, kg m^2; None: the authors') and the step QP instead of the
@@ -79,6 +79,9 @@ class WalkOptions:
         settle_s: double stance before the first step (fixed and manual modes) [s].
         plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
             measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
+        swing_samples: steps of more samples than this (the slow steps: more than 5 x DT_MAX_S)
+            swing in their last ``swing_samples`` and stand on both feet before (fixed and
+            optimized modes; :meth:`GaitSchedule.walking`); None: single support throughout.
         ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s]; None: on
             flat ground as fast as the footholds can follow, :func:`afmpc.reference.ramp_for_speed`
             (1 m/s^2, with the acceleration fed forward into the footholds), on a course
@@ -97,6 +100,7 @@ class WalkOptions:
     fixed_dt_s: float | None = None
     settle_s: float = 0.2
     plan_settle_s: float = 0.0
+    swing_samples: int | None = None
     ramp_s: float | None = None
     max_duration_s: float = 30.0
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -282,6 +286,7 @@ def policy_controller(
         settle_s=options.settle_s,
         settle_dt_s=options.fixed_dt_s,
         n_samples=[knots] * len(step_dt_s),
+        swing_samples=options.swing_samples,
     )
     ramp_s = options.ramp_duration_s(flat)
     profile = SpeedProfile(options.speed_mps, start_s=options.settle_s, ramp_s=ramp_s)
@@ -298,7 +303,7 @@ def policy_controller(
 
 def plan_controller(robot: RobotModel, plan: Plan, options: WalkOptions) -> LocomotionController:
     """The optimized mode's loop for ``plan``: its periods, CoM path and footholds."""
-    schedule = plan_schedule(plan, options.plan_settle_s, options.fixed_dt_s)
+    schedule = plan_schedule(plan, options.plan_settle_s, options.fixed_dt_s, options.swing_samples)
     # the stone CoP ranges the tracker hands the MPC and WBC come from their own limits
     reference = PlanReference(plan, TrackingConfig(limits=options.controller.mpc.limits))
     return LocomotionController(robot, schedule, reference, options.controller)

@@ -125,6 +125,7 @@ class GaitSchedule:
         settle_s: float = 0.0,
         settle_dt_s: float = 0.03,
         n_samples: Sequence[int] | None = None,
+        swing_samples: int | None = None,
     ) -> GaitSchedule:
         """Alternating single support, one sampling time per step, after an optional settle phase.
 
@@ -134,7 +135,13 @@ class GaitSchedule:
             settle_s: double-stance time before the first step [s].
             settle_dt_s: sampling time during the settle phase [s].
             n_samples: sampling intervals of each step (None: :data:`KNOTS_PER_STEP` each).
+            swing_samples: a step of more sampling intervals than this swings in its last
+                ``swing_samples`` only and keeps both feet down before (a double support,
+                ``hold``, of the same dt: the two are one step of the plan); None: every step
+                swings throughout.
         """
+        if swing_samples is not None and swing_samples < 1:
+            raise ConfigError(f"swing_samples must be >= 1, got {swing_samples}")
         if n_samples is None:
             n_samples = [KNOTS_PER_STEP] * len(step_dt_s)
         if len(n_samples) != len(step_dt_s):
@@ -148,7 +155,10 @@ class GaitSchedule:
         for i, (dt, n) in enumerate(zip(step_dt_s, n_samples, strict=True)):
             stance = (first_stance + i) % 2
             contact = (stance == 0, stance == 1)
-            steps.append(Step(float(dt), int(n), contact))
+            n_swing = int(n) if swing_samples is None else min(int(n), swing_samples)
+            if n_swing < n:
+                steps.append(Step(float(dt), int(n) - n_swing, BOTH, hold=True))
+            steps.append(Step(float(dt), n_swing, contact))
         return cls(steps)
 
     # ------------------------------------------------------------------ queries

@@ -163,12 +163,12 @@ class StepQp:
     optimized mode; off/on): 0.5 m/s 4/40 -> 14/40 crossed, 1.0 m/s 36/40 -> 37/40, 2.0 m/s
     28/40 -> 34/40 (trunk tilted 6 -> 1, too low 1 -> 0, touchdowns off a stone top 5 -> 5). The
     median touchdown foot pitch of the crossings rose at 1.0 m/s (0.055 -> 0.086 rad; 2.0 m/s: 0.140
-    -> 0.122), and on the end-to-end test's course (seed 5017, 2.0 m/s) it is 0.138 rad against the
-    test's 0.10, so the QP is off by default (``afmpc walk/compare --step-qp`` turn it on). That
-    metric counts the first contact and bounces as touchdowns: over the landings after at least
-    50 ms in the air both paths land at a median 0.24 rad on that course (off: 13 of 22 contacts;
-    on: 13 of 18), so the off path meets the bound only through its extra contacts. The plan's
-    sideways DCM offset instead of the LIP
+    -> 0.122; counting every contact onset, bounces included). Check seeds 9400-9414 (off/on):
+    0.5 m/s 0/15 -> 1/15, 1.0 m/s 14/15 -> 14/15, 1.5 m/s 14/15 -> 13/15, 2.0 m/s
+    12/15 -> 14/15 (41 -> 42 of 60). On by default since then (``--no-step-qp``: the rules); it was off while
+    the end-to-end test's foot-pitch bound, then counting the first contact and the bounces as
+    touchdowns, held for the rules only through those extra contacts (over landings both land at
+    a median 0.24 rad on seed 5017 at 2.0 m/s). The plan's sideways DCM offset instead of the LIP
     gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
 
     Attributes:
@@ -193,7 +193,7 @@ class StepQp:
             plan's, as along x).
     """
 
-    enabled: bool = False
+    enabled: bool = True
     duration_scale_s: float = 0.02
     foothold_scale_x_m: float = 0.014
     foothold_scale_y_m: float = 0.05

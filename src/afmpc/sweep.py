@@ -92,7 +92,8 @@ class CourseTask:
         fixed_dt_s: MPC sampling time of the fixed mode and the manual mode's run-up [s].
         controller: "mpc+wbc" or "mpc".
         mpc_inertia: diagonal body inertia of the MPC's rigid body [kg m^2]; None: the default.
-        step_qp: the step QP instead of the step-timing and foothold rules (optimized mode).
+        step_qp: the step QP (default) instead of the step-timing and foothold rules (optimized
+            mode).
         platform_m: start platform length of a generated course [m] (the run-up is about
             platform_m - 0.2); None: the generator's default (``CourseParams.start_length_m``).
     """
@@ -108,7 +109,7 @@ class CourseTask:
     controller: str = "mpc+wbc"
     mpc_inertia: tuple[float, float, float] | None = None
     platform_m: float | None = None
-    step_qp: bool = False
+    step_qp: bool = True
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

@@ -270,13 +270,17 @@ class PlanReference(Reference):
         return np.array([xy[0], xy[1], self._targets[-1][2]])
 
 
-def plan_schedule(plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03) -> GaitSchedule:
-    """The plan's gait: one step per planned step, the planned dt, the planned stance feet."""
+def plan_schedule(
+    plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03, swing_samples: int | None = None
+) -> GaitSchedule:
+    """The plan's gait: one step per planned step, the planned dt, the planned stance feet (with
+    ``swing_samples``, a longer step's first samples in double support: ``GaitSchedule.walking``)."""
     return GaitSchedule.walking(
         [float(dt) for dt in plan.step_dt],
         first_stance=int(plan.step_stance[0]),
         settle_s=settle_s,
         settle_dt_s=settle_dt_s,
         n_samples=[int(n) for n in plan.step_knots],
+        swing_samples=swing_samples,
     )
 

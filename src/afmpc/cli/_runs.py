@@ -22,11 +22,11 @@ def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc")
     p.add_argument("--mpc-inertia", type=_inertia, default=None, metavar="IXX,IYY,IZZ",
                    help="body inertia of the MPC's rigid body in kg m^2 "
                         "(default: the authors' 0.5413,0.52,0.0691, which lumps in the legs)")
-    p.add_argument("--step-qp", action="store_true",
+    p.add_argument("--step-qp", action=argparse.BooleanOptionalAction, default=True,
                    help="optimized mode: size each step's remaining time and move its foothold by one "
                         "small QP per MPC sample (linear-inverted-pendulum DCM step adaptation, the "
-                        "stone's extent as bounds) instead of the step-timing clips and foothold slacks "
-                        "(default: off)")
+                        "stone's extent as bounds); --no-step-qp: the older step-timing clips and "
+                        "foothold slacks instead (default: the QP)")
 
 
 _inertia = comma_list(

@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         by_speed[f"{v:g}"] = summary
         text += (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
                  f"{args.stones_min}-{args.stones_max} stones{platform}) at {v:g} m/s, {args.controller}"
-                 f"{', step QP' if args.step_qp else ''}"
+                 f"{', step QP' if args.step_qp else ', step rules (--no-step-qp)'}"
                  f"\n\n{markdown_table(summary)}\n")
     (out / "comparison.md").write_text(text, encoding="utf-8")
     report = {
