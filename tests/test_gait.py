@@ -183,3 +183,23 @@ def test_dt_bounds_are_inclusive() -> None:
 def test_bad_schedules_raise(steps, text: str) -> None:
     with pytest.raises(ConfigError, match=text):
         GaitSchedule(steps)
+
+
+def test_a_long_step_stands_on_both_feet_before_its_swing() -> None:
+    """With swing_samples, a step of more samples keeps its dt and its duration but spends the
+    extra samples in double support (a hold, so the plan counts the two as one step); steps of
+    that many samples or fewer are unchanged."""
+    dts, knots = [0.04, 0.05, 0.03], [5, 8, 6]
+    plain = GaitSchedule.walking(dts, n_samples=knots)
+    split = GaitSchedule.walking(dts, n_samples=knots, swing_samples=5)
+    assert split.duration_s == pytest.approx(plain.duration_s)
+    assert [(s.dt_s, s.n_samples, s.contact, s.hold) for s in split.steps] == [
+        (0.04, 5, (True, False), False),
+        (0.05, 3, BOTH, True),
+        (0.05, 5, (False, True), False),
+        (0.03, 1, BOTH, True),
+        (0.03, 5, (True, False), False),
+    ]
+    assert [split.single_support_index(j) for j in range(5)] == [0, 1, 1, 2, 2]
+    with pytest.raises(ConfigError):
+        GaitSchedule.walking(dts, n_samples=knots, swing_samples=0)

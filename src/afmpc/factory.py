@@ -82,6 +82,11 @@ class WalkOptions:
         swing_samples: steps of more samples than this (the slow steps: more than 5 x DT_MAX_S)
             swing in their last ``swing_samples`` and stand on both feet before (fixed and
             optimized modes; :meth:`GaitSchedule.walking`); None: single support throughout.
+            Off by default: with 5 (the paper's swing of 5 samples, the rest of a long step on both
+            feet; the planner still plans it in single support) the optimized mode crossed 5/15
+            courses at 0.5 m/s as without (seeds 9420-9434; 3 of its 10 failures reached the goal
+            with a touchdown off a stone top, 1 of the other's) and 15/15 at 1.0 and 1.5 m/s as
+            without; the CoM rode higher (RMS height error 1.7 cm against 0.6 at 0.5 m/s).
         ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s]; None: on
             flat ground as fast as the footholds can follow, :func:`afmpc.reference.ramp_for_speed`
             (1 m/s^2, with the acceleration fed forward into the footholds), on a course
