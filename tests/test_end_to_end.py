@@ -19,6 +19,8 @@ import pytest
 from afmpc.sweep import WALKED, CourseTask, walk_course
 
 SEED, STONES, PLATFORM_M = 5017, 6, 1.35
+#: median touchdown foot pitch measured there (0.113, 0.236 rad) with some margin
+FOOT_PITCH_BOUND_RAD = {1.0: 0.15, 2.0: 0.3}
 
 
 @pytest.mark.slow
@@ -31,7 +33,7 @@ def test_optimized_course_to_the_goal(speed: float) -> None:
     assert record["missed_footholds"] == 0
     assert record["stones_reached"] == record["stepping_stones"]
     tracking = record["plan_tracking"]
-    assert tracking["touchdown_foot_pitch_median_rad"] <= 0.3
+    assert tracking["touchdown_foot_pitch_median_rad"] <= FOOT_PITCH_BOUND_RAD[speed]
     assert tracking["rms_com_z_m"] <= 0.03
     assert tracking["rms_com_x_m"] <= 0.04
     assert tracking["rms_pitch_rad"] <= 0.15

@@ -34,3 +34,17 @@ def test_fixed_mode_takes_more_knots_only_where_five_cannot_cover_the_gaps():
     slow = fixed_step_knots(course, 0.5, 0.03)
     xs = [s.x for s in course.nominal().stepping_stones]
     assert slow * 0.03 * 0.5 >= np.mean(np.diff(xs)) > (slow - 1) * 0.03 * 0.5
+
+
+def test_swing_samples_is_checked_where_it_is_set() -> None:
+    """WalkOptions.swing_samples: an int >= 1 or None, and not in the manual mode, whose period
+    picker resizes whole steps (a double support before a swing would be resized as a step)."""
+    from afmpc.errors import ConfigError
+    from afmpc.factory import WalkOptions
+
+    assert WalkOptions(mode="optimized", swing_samples=5).swing_samples == 5
+    for bad in (0, True, 2.5):
+        with pytest.raises(ConfigError, match="swing_samples"):
+            WalkOptions(mode="fixed", swing_samples=bad)
+    with pytest.raises(ConfigError, match="not manual"):
+        WalkOptions(mode="manual", swing_samples=5)

@@ -247,3 +247,12 @@ def test_step_qp_option_reaches_the_controller() -> None:
     assert sweep.walk_options(on).controller.step_qp.enabled
     assert not sweep.walk_options(off).controller.step_qp.enabled
     assert on.key != off.key
+    from afmpc.cli import build_parser
+    from afmpc.cli._runs import controller_config
+
+    parser = build_parser()
+    for command in ("walk", "compare"):
+        assert parser.parse_args([command]).step_qp
+        assert not parser.parse_args([command, "--no-step-qp"]).step_qp
+        assert controller_config(parser.parse_args([command])).step_qp.enabled
+        assert not controller_config(parser.parse_args([command, "--no-step-qp"])).step_qp.enabled

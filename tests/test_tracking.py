@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from afmpc.controller import ControllerConfig, LocomotionController, StepTiming
+from afmpc.controller import ControllerConfig, LocomotionController, StepQp, StepTiming
 from afmpc.gait import GaitSchedule, Step
 from afmpc.terrain import generate_course
 from afmpc.tracking import PlanReference, plan_schedule
@@ -77,7 +77,8 @@ def test_step_timing_config_defaults_are_bounded():
     cfg = StepTiming()
     assert 0.0 < cfg.max_shorten < 1.0 and 0.0 < cfg.max_lengthen_s < 0.1
     assert 0.0 < cfg.freeze_phase < 1.0
-    assert ControllerConfig().step_timing.enabled
+    assert ControllerConfig().step_timing.enabled  # used with --no-step-qp
+    assert ControllerConfig().step_qp.enabled
 
 
 def test_the_controller_reads_the_reference_with_its_schedule_and_never_writes_it(plan, robot):
@@ -150,7 +151,9 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
     ref = PlanReference(plan)
     schedule = plan_schedule(plan)
     gait = schedule
-    ctl = LocomotionController(robot, schedule, ref)
+    # the rules' foothold correction (with the step QP the plan's foothold only moves by the QP's
+    # offset, sized at the samples of its step)
+    ctl = LocomotionController(robot, schedule, ref, ControllerConfig(step_qp=StepQp(enabled=False)))
     j = next(l for l in range(len(ref._on_stone)) if ref._on_stone[l])  # lands on a stepping stone
     foot = int(schedule.steps[j].swing_foot)
     t_end = schedule.step_end(j)
@@ -183,7 +186,6 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
 def test_with_the_step_qp_the_footholds_are_the_plans_moved_by_the_qps_offset(plan, robot):
     """The step QP replaces the tracker's correction: a body off its plan does not move the foot,
     the QP's offset of that step does (and only that step's)."""
-    from afmpc.controller import StepQp
 
     ref, schedule = PlanReference(plan), plan_schedule(plan)
     ctl = LocomotionController(robot, schedule, ref, ControllerConfig(step_qp=StepQp(enabled=True)))

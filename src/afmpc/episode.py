@@ -268,6 +268,7 @@ def summarize_walk(terrain: Terrain, ep: Episode, options: WalkOptions, flat: bo
         reason=reason,
         mode=options.mode,
         controller=options.controller.controller,
+        step_qp=options.mode == "optimized" and options.controller.step_qp.enabled,
         speed_cmd_mps=options.speed_mps,
         distance_m=float(x[-1, 3] - x[0, 3]),
         duration_s=float(ep.sim_s),

@@ -79,14 +79,17 @@ class WalkOptions:
         settle_s: double stance before the first step (fixed and manual modes) [s].
         plan_settle_s: double stance before the plan starts (optimized mode) [s]. Off by default:
             measured on 8 courses, a 0.2 s settle cut the stones crossed from 33/48 to 21/48.
-        swing_samples: steps of more samples than this (the slow steps: more than 5 x DT_MAX_S)
-            swing in their last ``swing_samples`` and stand on both feet before (fixed and
-            optimized modes; :meth:`GaitSchedule.walking`); None: single support throughout.
-            Off by default: with 5 (the paper's swing of 5 samples, the rest of a long step on both
-            feet; the planner still plans it in single support) the optimized mode crossed 5/15
-            courses at 0.5 m/s as without (seeds 9420-9434; 3 of its 10 failures reached the goal
-            with a touchdown off a stone top, 1 of the other's) and 15/15 at 1.0 and 1.5 m/s as
-            without; the CoM rode higher (RMS height error 1.7 cm against 0.6 at 0.5 m/s).
+        swing_samples: a step of more samples than this (a slow step: the plan gives a step
+            longer than 5 DT_MAX_S more samples) swings in its last ``swing_samples`` samples and
+            stands on both feet before (fixed and optimized modes; :meth:`GaitSchedule.walking`);
+            None: single support throughout. Off by default. With 5 (the paper's 5-sample swing,
+            the rest of a long step on both feet; the planner still plans it in single support)
+            the optimized mode crossed 5/15 courses at 0.5 m/s, as without it (seeds 9420-9434).
+            Its failures were 3 goals reached with a touchdown off a stone top, 4 calf contacts,
+            3 falls; without it, 7 calf/thigh contacts, 3 falls. At 1.0 and 1.5 m/s 15/15 with and
+            without. The CoM rode higher (RMS height error 1.7 cm against 0.6 at 0.5 m/s), the
+            lightly loaded stance foot chattered on its stone in double support, and a 15 N
+            least normal force (``ContactLimits.f_min_n``, MPC and WBC) did not help: 4/15.
         ramp_s: speed-up ramp from standstill to ``speed_mps`` (fixed/manual modes) [s]; None: on
             flat ground as fast as the footholds can follow, :func:`afmpc.reference.ramp_for_speed`
             (1 m/s^2, with the acceleration fed forward into the footholds), on a course
@@ -121,6 +124,13 @@ class WalkOptions:
             raise ConfigError(f"fixed dt must be in [{DT_MIN_S}, {DT_MAX_S}] s, got {self.fixed_dt_s}")
         if self.duration_s is not None and not 0.0 < self.duration_s <= 600.0:
             raise ConfigError(f"duration must be in (0, 600] s, got {self.duration_s}")
+        if self.swing_samples is not None:
+            if isinstance(self.swing_samples, bool) or not isinstance(self.swing_samples, int):
+                raise ConfigError(f"swing_samples must be an int or None, got {self.swing_samples!r}")
+            if self.swing_samples < 1:
+                raise ConfigError(f"swing_samples must be >= 1, got {self.swing_samples}")
+            if self.mode == "manual":  # its period picker resizes whole steps, holds included
+                raise ConfigError("swing_samples applies to the fixed and optimized modes, not manual")
 
     def ramp_duration_s(self, flat: bool) -> float:
         """The speed-up ramp [s] on flat ground or on a course (see ``ramp_s``)."""

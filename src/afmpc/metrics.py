@@ -79,7 +79,7 @@ def plan_tracking(log: dict[str, np.ndarray], tds: Sequence[Touchdown]) -> PlanT
     contact of the run and its bounces are nearly level and, counted, pulled the median down (seed
     5017 at 2.0 m/s, 2026-12-15: 9 of 22 contacts, median 0.076 rad over all, 0.24 over landings)."""
     x, p_ref = log["x"], log["p_ref"]
-    landed = [td for td in tds if td.tick >= 0 and td.flight_s >= MIN_FLIGHT_S]
+    landed = [td for td in tds if td.tick >= 0 and np.isfinite(td.flight_s) and td.flight_s >= MIN_FLIGHT_S]
     pitch_td = np.array([abs(log["foot_pitch"][td.tick, "LR".index(td.foot)]) for td in landed])
     return PlanTracking(
         rms_com_x_m=_rms(x[:, 3] - p_ref[:, 0]),

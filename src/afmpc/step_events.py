@@ -164,8 +164,8 @@ class StepQp:
     28/40 -> 34/40 (trunk tilted 6 -> 1, too low 1 -> 0, touchdowns off a stone top 5 -> 5). The
     median touchdown foot pitch of the crossings rose at 1.0 m/s (0.055 -> 0.086 rad; 2.0 m/s: 0.140
     -> 0.122; counting every contact onset, bounces included). Check seeds 9400-9414 (off/on):
-    0.5 m/s 0/15 -> 1/15, 1.0 m/s 14/15 -> 14/15, 1.5 m/s 14/15 -> 13/15, 2.0 m/s
-    12/15 -> 14/15 (41 -> 42 of 60). On by default since then (``--no-step-qp``: the rules); it was off while
+    0.5 m/s 0/15 -> 1/15, 1.0 m/s 14/15 -> 14/15, 1.5 m/s 14/15 -> 13/15, 2.0 m/s 12/15 -> 14/15
+    (40 -> 42 of 60). On by default since then (``--no-step-qp``: the rules). It was off while
     the end-to-end test's foot-pitch bound, then counting the first contact and the bounces as
     touchdowns, held for the rules only through those extra contacts (over landings both land at
     a median 0.24 rad on seed 5017 at 2.0 m/s). The plan's sideways DCM offset instead of the LIP

@@ -74,7 +74,8 @@ class PlanTracking:
             x and z [m] (the same point: the planner's and the MPC's p_c).
         rms_pitch_rad: RMS trunk pitch [rad].
         touchdown_foot_pitch_median_rad, touchdown_foot_pitch_max_rad: median and largest |pitch|
-            of the landing foot at its touchdowns [rad] (positive pitch: toe down); NaN without one.
+            of the landing foot at its landings [rad] (positive pitch: toe down): touchdowns after
+            at least ``afmpc.metrics.MIN_FLIGHT_S`` in the air; NaN without one.
     """
 
     rms_com_x_m: float
@@ -108,7 +109,9 @@ class WalkSummary:
     ``avg_speed_mps`` is the mean forward CoM speed: on flat ground over ``avg_speed_window_s``
     (after the speed-up ramp), on a course from leaving the start platform to the first touchdown
     on the goal platform. ``footholds`` and ``foothold_error_median_m`` (stepping stones only) are
-    the optimized mode's planned against actual footholds; ``course`` names the course (CLI).
+    the optimized mode's planned against actual footholds; ``course`` names the course (CLI);
+    ``step_qp``: the step QP sized the steps (the optimized mode with it on; ``--no-step-qp``: the
+    step rules did).
     """
 
     success: bool
@@ -135,6 +138,7 @@ class WalkSummary:
     footholds: list[FootholdError] | None = None
     foothold_error_median_m: float | None = None
     course: str | None = None
+    step_qp: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON fields; the optional ones only when set."""

@@ -122,6 +122,9 @@ def run(args: argparse.Namespace) -> int:
     platform = ""
     if args.platform is not None:
         platform = f", start platforms {args.platform[0]:g}-{args.platform[1]:g} m"
+    steps = ""
+    if "optimized" in args.modes:  # the option only acts on the optimized mode
+        steps = ", optimized steps by the " + ("step QP" if args.step_qp else "rules (--no-step-qp)")
     text, by_speed = "", {}
     for v in speeds:
         at_v = [r for r in records if r["speed_cmd_mps"] == v]
@@ -129,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         by_speed[f"{v:g}"] = summary
         text += (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
                  f"{args.stones_min}-{args.stones_max} stones{platform}) at {v:g} m/s, {args.controller}"
-                 f"{', step QP' if args.step_qp else ', step rules (--no-step-qp)'}"
+                 f"{steps}"
                  f"\n\n{markdown_table(summary)}\n")
     (out / "comparison.md").write_text(text, encoding="utf-8")
     report = {
