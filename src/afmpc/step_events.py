@@ -168,7 +168,11 @@ class StepQp:
     (40 -> 42 of 60). On by default since then (``--no-step-qp``: the rules). It was off while
     the end-to-end test's foot-pitch bound, then counting the first contact and the bounces as
     touchdowns, held for the rules only through those extra contacts (over landings both land at
-    a median 0.24 rad on seed 5017 at 2.0 m/s). The plan's sideways DCM offset instead of the LIP
+    a median 0.24 rad on seed 5017 at 2.0 m/s). Anchoring the touchdown target along x to the
+    plan's DCM at the current step phase, carried to touchdown by the pendulum (so only the
+    robot's deviation from its plan would move the step), instead of the plan's touchdown offset:
+    seeds 9440-9454, 1.0/1.5/2.0 m/s, 15+15+12 -> 14+15+11 of 45, mean speed of the crossings
+    0.98/1.39/1.72 -> 0.96/1.42/1.71 m/s; not kept. The plan's sideways DCM offset instead of the LIP
     gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
 
     Attributes:
