@@ -195,11 +195,6 @@ class StepQp:
             not cross under the body; as ``TrackingConfig.min_width_m``).
         lateral_offset: "lip" (the nominal LIP gait's sideways DCM offset, above) or "plan" (the
             plan's, as along x).
-        anchor: where the touchdown condition's target along x comes from. "touchdown": the
-            plan's DCM offset at touchdown, p_plan + b. "now": the plan's DCM at the current step
-            phase carried to touchdown by the pendulum, (xi_plan - c) exp(omega (1 - phase)
-            T_plan), so a robot on its plan keeps the planned step even where the plan's force
-            model and the pendulum disagree; only its deviation from the plan moves the step.
     """
 
     enabled: bool = True
@@ -210,7 +205,6 @@ class StepQp:
     max_width_m: float = 0.22
     min_width_m: float = MIN_STEP_WIDTH_M
     lateral_offset: str = "lip"
-    anchor: str = "touchdown"
 
     def __post_init__(self) -> None:
         scales = (self.duration_scale_s, self.foothold_scale_x_m, self.foothold_scale_y_m, self.dcm_scale_m)
@@ -218,8 +212,6 @@ class StepQp:
             raise ConfigError("the step QP's scales must be > 0")
         if self.lateral_offset not in ("lip", "plan"):
             raise ConfigError(f"lateral_offset must be 'lip' or 'plan', got {self.lateral_offset!r}")
-        if self.anchor not in ("touchdown", "now"):
-            raise ConfigError(f"anchor must be 'touchdown' or 'now', got {self.anchor!r}")
 
 
 @dataclass(frozen=True)
@@ -267,13 +259,11 @@ def step_problem(
     duration_s: float,
     elapsed_s: float,
     planned_s: float,
-    xi_plan: np.ndarray | None = None,
 ) -> StepProblem:
     """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
     ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
     (2,), xi (2,)), the plan's touchdown and its DCM offsets ``b_plan`` (2,) (x used; y with
-    ``lateral_offset`` "plan"), the body's (y, v_y); ``xi_plan`` (2,): the plan's DCM at the
-    current step phase (used with ``anchor`` "now")."""
+    ``lateral_offset`` "plan"), the body's (y, v_y)."""
     side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
     b_y = b_plan[1]
     if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
@@ -285,14 +275,10 @@ def step_problem(
     # sideways the foot stays within the leg's reach of the body's centre line at touchdown
     y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
     y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
-    reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c
-    if cfg.anchor == "now" and xi_plan is not None:
-        t_rest_plan = max(1.0 - elapsed_s / duration_s, 0.0) * planned_s  # at the same phase
-        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * t_rest_plan)
     return StepProblem(
         omega=omega,
         gap=xi - c,
-        reach=reach,
+        reach=plan.foothold[:2] + np.array([b_plan[0], b_y]) - c,
         t_plan_s=float(t_plan),
         t_bounds_s=(float(t_lo), float(t_hi)),
         offset_lo=np.array([x_lo, min(y_near, y_far) - plan.foothold[1]]),
