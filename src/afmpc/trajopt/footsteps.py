@@ -148,9 +148,9 @@ def _nodes(terrain: Terrain, options: TrajOptOptions) -> list[_Node]:
 
 def _select_stones(
     terrain: Terrain, options: TrajOptOptions, profile: SpeedProfile
-) -> list[tuple[int, float]]:
-    """(stone, foothold x) of the footholds between the platforms, in order (the shortest path of
-    the module doc)."""
+) -> list[tuple[int, float, bool]]:
+    """(stone, foothold x, twice) of the footholds between the platforms, in order (the shortest
+    path of the module doc; twice: both feet land on the stone, with ``TrajOptOptions.step_to``)."""
     o = options
     nodes = _nodes(terrain, o)
     times = [profile.time_at(n.x) for n in nodes]
@@ -158,6 +158,7 @@ def _select_stones(
     t_mid = math.sqrt(t_lo * t_hi)
     best = np.full(len(nodes), np.inf)
     prev = np.full(len(nodes), -1)
+    twice = np.zeros(len(nodes), dtype=bool)  # the path reaches the node in two steps
     best[0] = 0.0
 
     def violation(i: int, j: int) -> str | None:
@@ -174,7 +175,15 @@ def _select_stones(
             skipped = nodes[j].stone - nodes[i].stone - 1
             cost = best[i] + _SKIP_COST * skipped + (math.log(period / t_mid) ** 2 if fixed else 0.0)
             if cost < best[j]:
-                best[j], prev[j] = cost, i
+                best[j], prev[j], twice[j] = cost, i, False
+            # step-to: a step onto the stone and one beside it, half the period each
+            half = 0.5 * period
+            if fixed and o.step_to and t_lo <= half and step_violation(
+                o, terrain, nodes[i].stone, nodes[j].stone, nodes[j].x - nodes[i].x, half, False
+            ) is None:
+                cost = best[i] + _SKIP_COST * skipped + 2.0 * math.log(half / t_mid) ** 2
+                if cost < best[j]:
+                    best[j], prev[j], twice[j] = cost, i, True
     if not np.isfinite(best[-1]):
         # name the first stone past the farthest reachable foothold, and why it is out of reach
         r = max(k for k in range(len(nodes)) if np.isfinite(best[k]))
@@ -182,7 +191,7 @@ def _select_stones(
         raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j)}")
     path, j = [], prev[-1]
     while j > 0:
-        path.append((nodes[j].stone, nodes[j].x))
+        path.append((nodes[j].stone, nodes[j].x, bool(twice[j])))
         j = prev[j]
     return path[::-1]
 
@@ -199,7 +208,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     chosen = _select_stones(terrain, o, profile)
     goal_index = len(terrain.stones) - 1
     goal_rear, goal_front = o.limits.foot_range(terrain.goal.x_min, terrain.goal.x_max, o.foot_margin_m)
-    stone_x = [x for _, x in chosen]
+    stone_x = [x for _, x, _ in chosen]
     first_x = stone_x[0] if stone_x else goal_rear
     t_run = KNOTS_PER_STEP * DT_MAX_S
     t_first = profile.time_at(first_x)
@@ -209,15 +218,28 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
         n_runup = max(o.min_runup_steps, math.ceil(t_first / t_run - 1e-9) - 1)
     # run-up footholds where the profile is at equal times, then the stones, then the goal steps
     runup_x = [profile.position_at_time(t_first * j / (n_runup + 1)) for j in range(n_runup + 1)]
-    x = list(runup_x) + stone_x
+    x = list(runup_x)
+    times = [profile.time_at(xi) for xi in x]
+    stones = [0] * (n_runup + 1)
+    for stone, xs, both in chosen:
+        t = profile.time_at(xs)
+        if both:  # the first foot lands halfway through the body's passage, the second beside it
+            x.append(xs)
+            times.append(0.5 * (times[-1] + t))
+            stones.append(stone)
+        x.append(xs)
+        times.append(t)
+        stones.append(stone)
     last = x[-1]
     v_goal = profile.speed_at(goal_rear)
     goal_len = min(v_goal * t_run, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
-    x += [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
+    goal_x = [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
+    x += goal_x
+    times += [profile.time_at(xi) for xi in goal_x]
+    stones += [goal_index] * o.goal_steps
     x_arr = np.array(x)
-    periods = np.diff([profile.time_at(xi) for xi in x_arr])
-    periods = np.clip(periods, *o.step_period_range_s)
-    stones = (0,) * (n_runup + 1) + tuple(i for i, _ in chosen) + (goal_index,) * o.goal_steps
+    periods = np.clip(np.diff(times), *o.step_period_range_s)
+    stones = tuple(stones)
     knots = tuple(knots_for_period(T) for T in periods)
     layout = GaitLayout(stones, knots, len(terrain.stones), o.first_stance_leg)
     return FootstepSelection(layout, x_arr, periods, profile)

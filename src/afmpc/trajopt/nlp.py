@@ -323,8 +323,12 @@ class TrajOptProblem:
         g_policy, _ = block(_policy_block(knot), z, params)
         tol = o.platform_policy_tolerance_m
         on_stone = np.array([lay.foothold_kind(l) == "stone" for l in touchdowns])
-        add(g_policy, np.column_stack([np.where(on_stone, 0.0, -tol), np.zeros(S)]).ravel(),
-            np.column_stack([np.where(on_stone, 0.0, tol), np.zeros(S)]).ravel())
+        # a foot landing beside the stance foot on its stone (step-to) follows 6g sideways only:
+        # along x both footholds are the stone's, and 6g at both would stop the body between them
+        band = np.where(on_stone, 0.0, tol)
+        band[[lay.is_beside(l) for l in touchdowns]] = np.inf
+        zero = np.zeros(S)
+        add(g_policy, np.column_stack([-band, zero]).ravel(), np.column_stack([band, zero]).ravel())
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)

@@ -106,6 +106,12 @@ class TrajOptOptions:
     """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
     max_step_height_m: float = 0.10
     """Feasibility check: largest height change between consecutive footholds."""
+    step_to: bool = False
+    """The selection may put both feet on a stepping stone, the second beside the first (a
+    "step-to" gait: the stones are 0.6 m wide), so that a gap the speed takes long to cross is
+    walked in two steps of half its period; it does where the sum of their period terms is the
+    smaller (:mod:`afmpc.trajopt.footsteps`). The beside step's foothold is the stone's, so eq.
+    6g holds there sideways only."""
     w_speed: float = 1.0
     w_force: float = 1e-5
     w_moment: float = 1e-3
@@ -151,10 +157,11 @@ class TrajOptOptions:
 
         if not isinstance(self.limits, ContactLimits):
             raise bad("limits", "a ContactLimits")
+        flags = ("gravity_moment", "step_to")
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) != (f.name == "gravity_moment"):
-                raise bad(f.name, "a bool" if f.name == "gravity_moment" else "a number")
+            if isinstance(value, bool) != (f.name in flags):
+                raise bad(f.name, "a bool" if f.name in flags else "a number")
             if isinstance(value, float) and not math.isfinite(value):
                 raise bad(f.name, "finite")
         positive = (
@@ -262,6 +269,10 @@ class GaitLayout:
         if i == self.n_terrain_stones - 1:
             return "goal"
         return "stone"
+
+    def is_beside(self, j: int) -> bool:
+        """Foothold P_j lands on the stepping stone of P_{j-1}, beside it (a step-to)."""
+        return j > 0 and self.foothold_kind(j) == "stone" and self.stones[j] == self.stones[j - 1]
 
     def foothold_stone(self, j: int) -> int:
         """Index into ``Terrain.stones`` of the stone under foothold P_j."""
