@@ -77,7 +77,7 @@ def test_a_long_stone_takes_two_steps():
 
 
 def test_slow_steps_get_more_knots_with_dt_in_bounds():
-    sel = select_footsteps(course(equal_gaps(0.3)), TrajOptOptions(speed_mps=0.5), H)
+    sel = select_footsteps(course(equal_gaps(0.3)), TrajOptOptions(speed_mps=0.5, step_to=False), H)
     knots = np.asarray(sel.layout.knots)
     assert knots.max() > KNOTS_PER_STEP
     dt = sel.periods_s / knots
@@ -109,3 +109,25 @@ def test_no_feasible_sequence_names_the_stone():
     xs = xs[:3] + [x + 0.4 for x in xs[3:]]  # stone 4 is 0.64 m past stone 3, beyond the leg
     with pytest.raises(InfeasiblePlanError, match=r"^stone 4: 0\.640 m from stone 3, longer than any step"):
         select_footsteps(course(xs), TrajOptOptions(speed_mps=1.5), H)
+
+
+def test_step_to_walks_a_slow_gap_in_two_half_steps():
+    """With step_to, a 0.3 m gap at 0.5 m/s (a 0.6 s step) is walked in two steps of 0.3 s: the
+    second foot lands beside the first on each stone after the first (the step off the platform
+    is free: the NLP picks its period), at the same x; at 1.5 m/s (0.2 s steps) nothing changes;
+    off, every stone takes one step."""
+    terrain = course(equal_gaps(0.3))
+    plain = select_footsteps(terrain, TrajOptOptions(speed_mps=0.5, step_to=False), H)
+    assert stepping_stones(plain) == [1, 2, 3, 4, 5]
+    sel = select_footsteps(terrain, TrajOptOptions(speed_mps=0.5), H)
+    assert stepping_stones(sel) == [1, 2, 2, 3, 3, 4, 4, 5, 5]
+    lay = sel.layout
+    beside = [j for j in range(lay.n_steps + 1) if lay.is_beside(j)]
+    assert len(beside) == 4
+    for j in beside:
+        assert sel.foothold_x[j] == sel.foothold_x[j - 1]
+        # the passage from the stone before to this one, shared by the two steps
+        assert sel.periods_s[j - 1] == pytest.approx(sel.periods_s[j - 2], rel=1e-9)
+    assert np.allclose([sel.periods_s[j - 1] for j in beside], 0.3, atol=0.02)
+    fast = TrajOptOptions(speed_mps=1.5)
+    assert stepping_stones(select_footsteps(course(equal_gaps(0.22)), fast, H)) == [1, 2, 3, 4, 5]

@@ -293,13 +293,34 @@ def test_speed_is_reached_before_the_stones(plan):
 
 
 def test_slow_walk_over_wide_gaps_takes_longer_steps():
-    """0.5 m/s over 0.3 m gaps: 0.6 s steps, beyond 5 x DT_MAX_S, with more knots and one dt each."""
-    p = plan_trajectory(equal_gap_course(0.3), TrajOptOptions(speed_mps=0.5))
+    """0.5 m/s over 0.3 m gaps, one step a stone: 0.6 s steps, beyond 5 x DT_MAX_S, with more
+    knots and one dt each."""
+    p = plan_trajectory(equal_gap_course(0.3), TrajOptOptions(speed_mps=0.5, step_to=False))
     assert p.report.success and p.report.max_violation < 1e-6
     assert_one_dt_per_step_in_bounds(p)
     on_stones = [l for l in range(1, p.n_steps) if 0 < p.step_stone[l] < 5]
     assert len(on_stones) == 4 and np.all(p.step_knots[on_stones] > K)
     assert np.all(p.step_periods[on_stones] > K * DT_MAX_S)
+    assert reintegration_error(p) < 1e-6
+
+
+def test_slow_walk_steps_twice_on_each_stone():
+    """The same course with the step-to gait (the default): from the second stone on, both feet
+    land on every stone, the second beside the first (same x, the other side of the body), and
+    the steps are shorter; the plan re-integrates through its own dynamics."""
+    course = equal_gap_course(0.3)
+    p = plan_trajectory(course, TrajOptOptions(speed_mps=0.5))
+    assert p.report.success and p.report.max_violation < 1e-6
+    assert_one_dt_per_step_in_bounds(p)
+    stones = [int(s) for s in p.step_stone]
+    beside = [l for l in range(1, p.n_steps) if 0 < stones[l] < 5 and stones[l] == stones[l - 1]]
+    assert [stones[l] for l in beside] == [2, 3, 4]
+    plain = plan_trajectory(course, TrajOptOptions(speed_mps=0.5, step_to=False))
+    P = p.footholds()
+    for l in beside:
+        assert P[l, 0] == pytest.approx(P[l - 1, 0], abs=1e-6)
+        assert abs(P[l, 1] - P[l - 1, 1]) > 0.05  # side by side
+    assert p.step_periods[1:-1].max() < plain.step_periods[1:-1].max()
     assert reintegration_error(p) < 1e-6
 
 

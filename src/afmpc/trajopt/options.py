@@ -106,12 +106,18 @@ class TrajOptOptions:
     """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
     max_step_height_m: float = 0.10
     """Feasibility check: largest height change between consecutive footholds."""
-    step_to: bool = False
+    step_to: bool = True
     """The selection may put both feet on a stepping stone, the second beside the first (a
     "step-to" gait: the stones are 0.6 m wide), so that a gap the speed takes long to cross is
     walked in two steps of half its period; it does where the sum of their period terms is the
-    smaller (:mod:`afmpc.trajopt.footsteps`). The beside step's foothold is the stone's, so eq.
-    6g holds there sideways only."""
+    smaller (:mod:`afmpc.trajopt.footsteps`): steps longer than about 0.43 s between stepping
+    stones. The beside step's foothold is the stone's, so eq. 6g holds there sideways only.
+    At 0.5 m/s the single supports over the stones shrink from 0.35-0.4 s to 0.25-0.3 s, and
+    with them the growth of a sideways DCM error, exp(omega T), from about 5x to 3x. Optimized
+    mode, 0.5 m/s, off/on: seeds 9460-9474 5/15 -> 7/15, 9475-9494 9/20 -> 14/20 (the falls that
+    remain: a calf or thigh on a stone as the CoM stalls behind a stance foot and falls back). It
+    changes no layout at 1.0, 1.5 or 2.0 m/s (0 of 100 courses each, seeds 7000-7099: a check of
+    the rule, not a decision; at 1.0 m/s seeds 9460-9474 walked the same with it, 12/15)."""
     w_speed: float = 1.0
     w_force: float = 1e-5
     w_moment: float = 1e-3
