@@ -256,3 +256,10 @@ def test_step_qp_option_reaches_the_controller() -> None:
         assert not parser.parse_args([command, "--no-step-qp"]).step_qp
         assert controller_config(parser.parse_args([command])).step_qp.enabled
         assert not controller_config(parser.parse_args([command, "--no-step-qp"])).step_qp.enabled
+    for command in ("walk", "compare", "plan"):
+        course = ["x.json"] if command == "plan" else []
+        assert parser.parse_args([command, *course]).step_to
+        assert not parser.parse_args([command, "--no-step-to", *course]).step_to
+    assert sweep.plan_options(CourseTask(mode="optimized", seed=1)).step_to
+    assert not sweep.plan_options(CourseTask(mode="optimized", seed=1, step_to=False)).step_to
+    assert CourseTask(mode="optimized", seed=1).key != CourseTask(mode="optimized", seed=1, step_to=False).key

@@ -94,6 +94,8 @@ class CourseTask:
         mpc_inertia: diagonal body inertia of the MPC's rigid body [kg m^2]; None: the default.
         step_qp: the step QP (default) instead of the step-timing and foothold rules (optimized
             mode).
+        step_to: the planner may put both feet on a stone (``TrajOptOptions.step_to``; optimized
+            mode).
         platform_m: start platform length of a generated course [m] (the run-up is about
             platform_m - 0.2); None: the generator's default (``CourseParams.start_length_m``).
     """
@@ -110,6 +112,7 @@ class CourseTask:
     mpc_inertia: tuple[float, float, float] | None = None
     platform_m: float | None = None
     step_qp: bool = True
+    step_to: bool = True
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -220,7 +223,7 @@ def plan_options(task: CourseTask):
     """The planner's options of an optimized-mode task (:class:`afmpc.trajopt.TrajOptOptions`)."""
     from afmpc.trajopt import TrajOptOptions  # CasADi: only when planning
 
-    return TrajOptOptions(speed_mps=task.speed_mps)
+    return TrajOptOptions(speed_mps=task.speed_mps, step_to=task.step_to)
 
 
 def walk_options(task: CourseTask) -> WalkOptions:
@@ -246,6 +249,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "platform_m": task.platform_m,
         "controller": task.controller,
         "step_qp": task.step_qp,
+        "step_to": task.step_to,
         "git_revision": provenance.git_revision(),
     }
 

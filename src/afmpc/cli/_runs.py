@@ -15,6 +15,15 @@ if TYPE_CHECKING:
     from afmpc.controller import ControllerConfig
 
 
+def add_planner_options(p: argparse.ArgumentParser) -> None:
+    """The footstep selection's choices a command exposes (optimized mode)."""
+    p.add_argument("--step-to", action=argparse.BooleanOptionalAction, default=True,
+                   help="let the planner put both feet on a stepping stone, the second beside the "
+                        "first, where a gap would take a step longer than about 0.42 s at the speed "
+                        "(two steps of half its period); --no-step-to: one step a stone "
+                        "(default: step-to)")
+
+
 def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc") -> None:
     p.add_argument("--controller", choices=CONTROLLERS, default=default,
                    help=f"'mpc+wbc': MPC forces mapped to torques by the whole-body QP (the paper's); "

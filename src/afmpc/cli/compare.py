@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
-from afmpc.cli._runs import add_controller_options, out_dir, write_json
+from afmpc.cli._runs import add_controller_options, add_planner_options, out_dir, write_json
 from afmpc.engines import ENGINES
 from afmpc.report import NOT_WALKED
 from afmpc.terrain import MIN_START_LENGTH_M
@@ -80,6 +80,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fixed-dt", type=bounded_float(0.02, 0.05, "--fixed-dt"), default=0.03, metavar="S",
                    help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: 0.03)")
     add_controller_options(p)
+    add_planner_options(p)
     p.add_argument("--workers", type=bounded_int(1, 256, "--workers"), default=None, metavar="W",
                    help=f"worker processes running courses in parallel, or the CPUs of the local Ray "
                         f"instance with --engine ray (default: the number of CPUs, here {os.cpu_count()})")
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
         speeds=speeds, platform_range_m=args.platform, duration_s=args.duration,
         fixed_dt_s=args.fixed_dt, controller=args.controller, mpc_inertia=args.mpc_inertia,
-        step_qp=args.step_qp,
+        step_qp=args.step_qp, step_to=args.step_to,
     )
     records = run_sweep(tasks, workers, out / "results.jsonl", engine=engine)
     platform = ""

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from afmpc.cli._common import bounded_float, bounded_int
+from afmpc.cli._runs import add_planner_options
 
 DEFAULT_OUTPUT = "plan.npz"
 
@@ -37,6 +38,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    metavar="N", help="touchdowns on the goal platform (default: 4)")
     p.add_argument("--max-iter", type=bounded_int(1, 10000, "--max-iter"), default=500,
                    metavar="N", help="IPOPT iteration limit (default: 500)")
+    add_planner_options(p)
     p.add_argument("-o", "--output", type=Path, default=Path(DEFAULT_OUTPUT), metavar="PLAN.npz",
                    help=f"where to write the plan (default: {DEFAULT_OUTPUT})")
     p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
         runup_steps=args.runup_steps,
         goal_steps=args.goal_steps,
         max_iter=args.max_iter,
+        step_to=args.step_to,
     )
     plan = plan_trajectory(terrain, options)
     try:

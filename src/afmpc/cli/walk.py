@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int
-from afmpc.cli._runs import add_controller_options, controller_config, out_dir, write_json
+from afmpc.cli._runs import (
+    add_controller_options,
+    add_planner_options,
+    controller_config,
+    out_dir,
+    write_json,
+)
 from afmpc.cli._watch import add_watch_options, check_watch_options, write_rerun
 
 
@@ -46,6 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plan", type=Path, metavar="PLAN.npz",
                    help="optimized mode: track this plan (from 'afmpc plan') instead of solving one")
     add_controller_options(p)
+    add_planner_options(p)
     p.add_argument("--video", action="store_true", help="also render walk.mp4 (tracking camera, 30 fps)")
     add_watch_options(p, live=True)
     p.add_argument("-o", "--output", type=Path, default=Path("out/walk"), metavar="DIR",
@@ -110,7 +117,7 @@ def _get_plan(args, terrain, out: Path):
 
     if args.plan is not None:
         return Plan.load(args.plan)
-    plan = plan_trajectory(terrain, TrajOptOptions(speed_mps=args.speed))
+    plan = plan_trajectory(terrain, TrajOptOptions(speed_mps=args.speed, step_to=args.step_to))
     plan.save(out / "plan.npz")
     r = plan.report
     periods = " ".join(f"{T:.3f}" for T in plan.step_periods)

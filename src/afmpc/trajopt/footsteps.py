@@ -11,6 +11,9 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   allowed by :func:`afmpc.trajopt.feasibility.step_violation` at the profile's speed there; the
   path steps on as many stones as it can (each skipped stone costs more than any period) and then
   keeps every step's period nearest the middle of its allowed range (sum of log(T / T_mid)^2).
+  With ``TrajOptOptions.step_to`` a step between two stepping stones may instead be two steps of
+  half its period: one onto the stone halfway through the body's passage, one beside it (both
+  feet on the stone), chosen where their two period terms sum lower (steps over about 0.42 s).
 * Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least
   ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run = 5
   ``DT_MAX_S``, the paper's longest step (0.25 s: the count of the former 0.25 m run-up steps at

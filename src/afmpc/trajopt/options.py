@@ -110,8 +110,11 @@ class TrajOptOptions:
     """The selection may put both feet on a stepping stone, the second beside the first (a
     "step-to" gait: the stones are 0.6 m wide), so that a gap the speed takes long to cross is
     walked in two steps of half its period; it does where the sum of their period terms is the
-    smaller (:mod:`afmpc.trajopt.footsteps`): steps longer than about 0.43 s between stepping
-    stones. The beside step's foothold is the stone's, so eq. 6g holds there sideways only.
+    smaller (:mod:`afmpc.trajopt.footsteps`): steps longer than about 0.42 s between stepping
+    stones (2 log(T / 2 T_mid)^2 < log(T / T_mid)^2 for T > T_mid 2^(2 - sqrt 2) = 0.42 s,
+    T_mid = 0.28 s). It only splits a step the selection already allows as one, and it starts
+    from the second stone (the step off the platform is free). The beside step's foothold is the
+    stone's, so eq. 6g holds there sideways only.
     At 0.5 m/s the single supports over the stones shrink from 0.35-0.4 s to 0.25-0.3 s, and
     with them the growth of a sideways DCM error, exp(omega T), from about 5x to 3x. Optimized
     mode, 0.5 m/s, off/on: seeds 9460-9474 5/15 -> 7/15, 9475-9494 9/20 -> 14/20 (the falls that
@@ -222,6 +225,9 @@ class GaitLayout:
     index into ``Terrain.stones`` of the stone under P_j: 0 the start platform (P_0, the initial
     stance, and the run-up touchdowns), then the selected stepping stones (some may be skipped),
     then ``n_terrain_stones - 1``, the goal platform. Step l has ``knots[l]`` sampling intervals.
+    A stone that repeats carries two footholds: a step-to (the second foot lands beside the first)
+    or the two ends of a long stone (both pinned to its centre by the NLP's foothold bounds, so
+    both are treated as side by side).
     """
 
     stones: tuple[int, ...]
