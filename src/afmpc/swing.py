@@ -56,7 +56,10 @@ class SwingConfig:
             the landings' median pitch fell from 0.06/0.09/0.17/0.31 rad to 0.01-0.03 at
             0.5/1.0/1.5/2.0 m/s, but 1+14+13+14 crossings of 60 became 2+9+9+4 (Jacobian) and
             2+9+8+3 (ankle alone), nearly all the new failures a calf on a stone: a level foot
-            landing near a stone's rear edge slid back off it (seed 9402 at 1.0 m/s).
+            landing near a stone's rear edge slid back off it (seed 9402 at 1.0 m/s). Stiff (30,
+            kd 1) only while the foot rises (phase < rise_end), to lift a toe-down foot's toe off
+            its stone at 2.0 m/s: seeds 9440-9454, 1.5 m/s 15/15 as before, 2.0 m/s 12 -> 13 of
+            15, within the spread: not kept.
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
