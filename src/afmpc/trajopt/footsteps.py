@@ -179,11 +179,11 @@ def _select_stones(
             cost = best[i] + _SKIP_COST * skipped + (math.log(period / t_mid) ** 2 if fixed else 0.0)
             if cost < best[j]:
                 best[j], prev[j], twice[j] = cost, i, False
-            # step-to: a step onto the stone and one beside it, half the period each
+            # step-to: a step onto the stone and one beside it, half the period each. The step's
+            # feasibility test above holds for its halves too (that rule scales with the period),
+            # except for the shortest period, which halving may cross.
             half = 0.5 * period
-            if fixed and o.step_to and t_lo <= half and step_violation(
-                o, terrain, nodes[i].stone, nodes[j].stone, nodes[j].x - nodes[i].x, half, False
-            ) is None:
+            if fixed and o.step_to and t_lo <= half:
                 cost = best[i] + _SKIP_COST * skipped + 2.0 * math.log(half / t_mid) ** 2
                 if cost < best[j]:
                     best[j], prev[j], twice[j] = cost, i, True
