@@ -202,3 +202,44 @@ def test_with_the_step_qp_the_footholds_are_the_plans_moved_by_the_qps_offset(pl
     assert np.allclose(moved - planned, [0.01, -0.02, 0.0])
     later = ctl._foothold(j + 1, 1 - foot, _body_state(t, x))
     assert np.allclose(later, ref.step_plan(j + 1, schedule).foothold)
+
+
+@pytest.mark.parametrize(
+    ("contact", "gap_m", "late_landing", "held"),
+    [
+        ((True, True), 0.01, True, True),  # both down, the DCM far behind the next foothold: hold
+        ((True, True), 0.20, True, False),  # both down, the coming step carries the CoM on
+        ((True, False), 0.01, True, True),  # the landing foot late: the foot on the ground stays
+        ((True, False), 0.01, False, False),  # ... unless late landings are left to the clock
+        ((True, False), 0.20, True, False),  # late, but the step can carry the CoM: the clock
+        ((False, True), 0.01, True, False),  # the foot to lift is up already
+    ],
+)
+def test_a_liftoff_is_held_by_the_pendulum_test_also_while_the_landing_foot_is_late(
+    plan, robot, contact, gap_m, late_landing, held
+):
+    """LiftoffHold: at the first sample of a single support the old stance foot stays down while
+    xi - c cannot grow to the touchdown's need within the longest step; with ``late_landing`` the
+    landing foot need not have touched down yet."""
+    from afmpc.step_events import LiftoffHold, StepProblem
+
+    schedule = plan_schedule(plan)
+    cfg = ControllerConfig(liftoff_hold=LiftoffHold(late_landing=late_landing))
+    ctl = LocomotionController(robot, schedule, PlanReference(plan), cfg)
+    j = next(i for i in range(2, len(schedule.steps)) if schedule.steps[i].swing_foot is not None
+             and schedule.steps[i - 1].swing_foot == 1 - schedule.steps[i].swing_foot)
+    lift, land = int(schedule.steps[j].swing_foot), 1 - int(schedule.steps[j].swing_foot)
+    omega = float(np.sqrt(9.81 / 0.55))
+    # the test reads gap, reach + the stone's rear bound and the longest step: 0.2 m in 0.25 s
+    # needs xi - c >= 0.2 exp(-omega 0.25) = 0.06 m now
+    problem = StepProblem(omega, np.array([gap_m, 0.0]), np.array([0.2, 0.0]), 0.2, (0.05, 0.25),
+                          np.zeros(2), np.zeros(2))
+    ctl._step_problem = lambda *args: problem
+    t = float(schedule.step_t[j]) + 1e-4
+    flags = np.zeros(2, bool)
+    flags[lift], flags[land] = contact[0], contact[1]
+    state = RobotState(t=t, x=plan.interpolate(t)[0], q=np.zeros(10), qd=np.zeros(10),
+                       q_pin=np.zeros(17), v_pin=np.zeros(16), contact=flags, stone=(None, None))
+    phase = ctl._hold_liftoff(state, schedule.phase_at(t), np.zeros((2, 3)))
+    assert (phase.step.swing_foot is None and phase.step.hold) == held
+    assert (len(ctl.schedule.steps) == len(schedule.steps) + 1) == held

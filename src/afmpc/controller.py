@@ -221,10 +221,12 @@ class LocomotionController:
         stance = 1 - step.swing_foot
         prev = self.schedule.steps[j - 1]
         held = prev.hold
-        if not (held or prev.swing_foot == stance) or not state.contact.all():
-            return phase  # after a settle phase, or a foot in the air: the clock decides
+        if not (held or prev.swing_foot == stance):
+            return phase  # after a settle phase: the clock decides
         if held and prev.duration_s + prev.dt_s > cfg.max_s + 1e-9:
             return phase
+        if not state.contact[step.swing_foot] or not (state.contact[stance] or cfg.late_landing):
+            return phase  # the foot to lift is up already (or a late landing, not held): the clock decides
         if self.config.step_qp.enabled:
             # the step QP's own bounds: its longest step, and the foothold as far back as it may go
             problem = self._step_problem(state, j, p_feet, 0.0)
@@ -387,8 +389,11 @@ class LocomotionController:
             mpc_ms = self._solution.build_ms + self._solution.solve_ms
         u_mpc = self._solution.u0.copy()
         scheduled = np.array(phase.step.contact)
-        # A scheduled stance foot acts as stance once it touches (or late in its stance anyway).
-        stance = scheduled & (state.contact | (phase.phase >= cfg.touchdown_phase))
+        # A scheduled stance foot acts as stance once it touches (or late in its stance anyway;
+        # not in a lift-off hold, which waits for a late foot to land: see LiftoffHold.late_landing).
+        waits = phase.step.hold and cfg.liftoff_hold.late_landing
+        by_phase = phase.phase >= cfg.touchdown_phase and not waits
+        stance = scheduled & (state.contact | by_phase)
         if not stance.any():
             # Late touchdown: the feet still on the ground keep supporting the robot (the WBC gives
             # them force through its relaxation) rather than pushing with a leg in the air; with no

@@ -104,16 +104,32 @@ class LiftoffHold:
     With :class:`StepQp` the test reads the QP's bounds: the longest step n DT_MAX_S, the foothold
     as far back as the stone lets it go (the QP cannot then meet the touchdown condition).
 
+    A late landing: when the swing foot is still in the air at the lift-off, the same test decides,
+    with the late foot's planned foothold as the next stance (``late_landing``). Before, the clock
+    lifted the only foot on the ground; at 0.5 m/s the robot then stood on a foot coming down
+    behind its DCM and fell back (seed 9523: lifted 25 ms before the front foot landed, the DCM
+    3.5 cm ahead of the stance foot where 33 cm were needed). Held, the old stance foot carries the
+    robot while the late foot keeps descending (it counts as stance only once it touches, not at
+    the ``touchdown_phase`` of the hold), and the next sample tests again with both feet down.
+    Where the coming step can carry the CoM on, the clock lifts the foot as before, so at 2.0 m/s
+    no lift-off is held (decision seeds 9500-9529: 25/30 crossed, the same courses, with it and
+    without). Measured with it / without (optimized mode, start platforms 0.6-1.6 m): 0.5 m/s
+    seeds 9500-9539 34/40 / 26/40. A variant that held every lift-off until the late foot
+    touched (no DCM test): 0.5 m/s 29/40, 2.0 m/s 6/30 (a 20-40 ms hold at every landing a few ms
+    late broke the fast gait's timing).
+
     Attributes:
         enabled: hold lift-offs (only with a reference that provides ``touchdown_dcm``).
         max_s: longest hold of one lift-off [s].
         lengthening: the T_max of the test as a share of the step timing's own largest
             lengthening (``StepTiming.max_lengthen_s``; 0: the planned duration).
+        late_landing: test (and hold) also when the landing foot is still in the air.
     """
 
     enabled: bool = True
     max_s: float = 0.6
     lengthening: float = 1.0
+    late_landing: bool = True
 
 
 def time_to_reach(gap_m: float, reach_m: float, omega: float) -> float:
