@@ -250,3 +250,54 @@ def test_a_long_swing_keeps_the_durations_of_its_ends_and_moves_gently():
     ratio = ((1 - 2 * cfg.vertical_fraction) / (1 - 2 * vf)) ** 2
     assert gentle / stretched == pytest.approx(ratio, rel=0.02)
     assert gentle < 0.6 * stretched
+
+
+@pytest.mark.parametrize("duration", [0.12, 0.2, 0.3])
+def test_the_touchdown_band_is_crossed_at_constant_speed_and_the_descent_is_smooth(duration) -> None:
+    """SwingConfig.touchdown_band_m: the descent's last band_s crosses [z1, z1 + band] at
+    band / band_s; before it a cubic from rest at the apex joins that speed (position and
+    velocity continuous, checked by central differences, h = 1 us); the horizontal motion and the
+    rise are those of the unbanded swing."""
+    from afmpc.swing import touchdown_band_s
+
+    cfg = SwingConfig()
+    rise_end, descend_start = 0.4, 0.6
+    band_s = touchdown_band_s(cfg, duration, descend_start)
+    assert band_s == pytest.approx(min(cfg.touchdown_band_m / cfg.descend_mps,
+                                       cfg.touchdown_band_share * (1 - descend_start) * duration))
+    args = (APEX, 0.25, rise_end, descend_start, True, -np.inf, 0.0)
+
+    def traj(s, band=cfg.touchdown_band_m):
+        return swing_trajectory(P0, P1, duration, s, *args, band, band_s)
+
+    speed = cfg.touchdown_band_m / band_s
+    s_band = 1.0 - band_s / duration  # where the foot enters the band
+    for s in np.linspace(s_band + 1e-6, 1.0, 7):
+        p, v, a = traj(s)
+        assert v[2] == pytest.approx(-speed, abs=1e-12) and a[2] == pytest.approx(0.0, abs=1e-12)
+        assert p[2] == pytest.approx(P1[2] + speed * (1.0 - s) * duration, abs=1e-12)
+    assert traj(s_band)[0][2] == pytest.approx(P1[2] + cfg.touchdown_band_m, abs=1e-12)
+    h = 1e-6
+    for s in np.linspace(descend_start + 0.01, 0.99, 40):
+        _, v, a = traj(s)
+        p_plus, v_plus, _ = traj(s + h / duration)
+        p_minus, v_minus, _ = traj(s - h / duration)
+        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6)
+        if abs(s - s_band) > 2 * h / duration:  # the acceleration jumps where the band starts
+            np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-3)
+    for s in np.linspace(0.0, 1.0, 21):  # x, y and the rise are the unbanded swing's
+        banded, plain = traj(s), traj(s, band=0.0)
+        np.testing.assert_allclose(banded[0][:2], plain[0][:2], atol=1e-15)
+        if s <= descend_start:
+            np.testing.assert_allclose(banded[0], plain[0], atol=1e-15)
+    # the descent never rises above the apex nor dips below the band's top before the band
+    z = [traj(s)[0][2] for s in np.linspace(descend_start, s_band, 200)]
+    top = max(P0[2], P1[2]) + APEX
+    assert max(z) <= top + 1e-12 and min(z) >= P1[2] + cfg.touchdown_band_m - 1e-12
+
+
+@pytest.mark.parametrize("kwargs", [{"touchdown_band_m": -0.01}, {"touchdown_band_share": 0.0},
+                                    {"touchdown_band_share": 1.0}])
+def test_bad_touchdown_band_raises(kwargs) -> None:
+    with pytest.raises(ConfigError, match="touchdown_band"):
+        SwingConfig(**kwargs)

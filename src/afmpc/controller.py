@@ -22,7 +22,7 @@ from afmpc.mpc import Horizon, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
-from afmpc.swing import swing_force, swing_shape, swing_trajectory
+from afmpc.swing import swing_force, swing_shape, swing_trajectory, touchdown_band_s
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc
 
@@ -365,6 +365,7 @@ class LocomotionController:
                 out[foot] = swing_trajectory(
                     p0, p1, T, phase.phase, apex, vf,
                     rise_end, descend_start, sw.quintic, clear_z, sw.liftoff_back_m,
+                    sw.touchdown_band_m, touchdown_band_s(sw, T, descend_start),
                 )
         return out
 

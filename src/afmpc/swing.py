@@ -134,6 +134,22 @@ class SwingConfig:
             true stone up to 0.10 m long where the nominal map has 0.07, 0.01 for the foot
             capsule's radius beyond its end points.
         lift_min_m: the apex is at least this above the higher end point [m] (over no stone).
+        touchdown_band_m: the heights a landing stone's top may have above the nominal one [m]
+            (the generator's +-0.05 m, ``CourseParams.height_perturbation_m``): the descent
+            crosses the band [nominal, nominal + touchdown_band_m] at a constant speed, so a foot
+            meets a stone anywhere in it at that speed, and goes on at it below the nominal top
+            as a late foot does (``descend_mps``). 0: the smootherstep down to the nominal top,
+            at rest there, which met a top 4-5 cm higher at its fastest: 2-3 m/s with the PD's
+            lag at 0.5 m/s, the line foot then bounced 1 cm into the rear corner of a 4 cm stone
+            and slid back off it (seed 9514). Decision seeds, optimized mode, start platforms
+            0.6-1.6 m, off -> on (0.05): 9500-9529 0.5 m/s 26 -> 26, 1.0 m/s 29 -> 30, 2.0 m/s
+            25 -> 25; 9540-9569 0.5 m/s 24 -> 30, 1.0 m/s 29 -> 30, 2.0 m/s 22 -> 26 of 30 (157
+            -> 167 of 180), trunk pitch at 2.0 m/s 0.111 -> 0.100 rad (median RMS). It applies
+            on platforms too, whose tops are known: a swing there lands at the band's speed.
+        touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
+            band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
+            time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
+            descending), so with a half share the band takes 0.04 s or less: 1.25 m/s or more.
     """
 
     apex_m: float = 0.06
@@ -157,8 +173,16 @@ class SwingConfig:
     clear_margin_m: float = 0.03
     clear_x_m: float = 0.025
     lift_min_m: float = 0.04
+    touchdown_band_m: float = 0.05
+    touchdown_band_share: float = 0.5
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.touchdown_band_m <= 0.3:
+            raise ConfigError(f"swing touchdown_band_m must be in [0, 0.3] m, got {self.touchdown_band_m}")
+        if not 0.0 < self.touchdown_band_share < 1.0:
+            raise ConfigError(
+                f"swing touchdown_band_share must be in (0, 1), got {self.touchdown_band_share}"
+            )
         if not 0.0 < self.apex_m <= 0.3:
             raise ConfigError(f"swing apex_m must be in (0, 0.3] m, got {self.apex_m}")
         if not 0.0 <= self.vertical_fraction < 0.5:
@@ -282,6 +306,8 @@ def swing_trajectory(
     quintic: bool = False,
     clear_z: float = -np.inf,
     back_m: float = 0.0,
+    band_m: float = 0.0,
+    band_s: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Foot position, velocity and acceleration at phase s in [0, 1] of a swing from p0 to p1.
 
@@ -301,6 +327,10 @@ def swing_trajectory(
         back_m: while the foot only rises, it also moves this far back, against the direction
             from p0 to p1 [m] (needs vertical_fraction > 0), and the horizontal motion starts
             from there.
+        band_m, band_s: the descent's last ``band_s`` seconds cross [p1_z, p1_z + band_m] at the
+            constant speed band_m / band_s, after a cubic from rest at the apex that ends at that
+            speed (position and velocity continuous); 0: one smootherstep (or smoothstep) down
+            to p1_z, at rest there (:class:`SwingConfig`'s ``touchdown_band_m``).
     """
     if back_m > 0.0 and vertical_fraction <= 0.0:
         raise ConfigError("a swing's back_m needs a vertical_fraction > 0")
@@ -329,10 +359,39 @@ def swing_trajectory(
     top = max(x0[2], x1[2], clear_z) + apex_m
     if s < 0.5 * (rise_end + descend_start):
         z = _segment(x0[2], top, 0.0, rise_end, s, T, step)
+    elif band_m > 0.0 and band_s > 0.0:
+        z = _banded_descent(top, x1[2], (s - descend_start) * T, (1.0 - descend_start) * T, band_m, band_s)
     else:
         z = _segment(top, x1[2], descend_start, 1.0, s, T, step)
     out = np.array([xy[0], xy[1], z]).T  # rows: position, velocity, acceleration
     return out[0], out[1], out[2]
+
+
+def touchdown_band_s(config: SwingConfig, duration_s: float, descend_start: float) -> float:
+    """Time [s] a swing of ``duration_s`` descending from phase ``descend_start`` spends crossing
+    the touchdown band (:class:`SwingConfig`): at ``descend_mps``, within its share of the descent."""
+    if config.touchdown_band_m <= 0.0:
+        return 0.0
+    descent_s = (1.0 - descend_start) * duration_s
+    return min(config.touchdown_band_m / config.descend_mps, config.touchdown_band_share * descent_s)
+
+
+def _banded_descent(
+    top: float, z1: float, t: float, descent_s: float, band_m: float, band_s: float
+) -> tuple[float, float, float]:
+    """z, dz/dt, d2z/dt2 ``t`` [s] into a descent of ``descent_s`` from ``top`` that ends crossing
+    [z1, z1 + band_m] in ``band_s`` at constant speed (see :func:`swing_trajectory`)."""
+    v = band_m / band_s
+    w = descent_s - band_s
+    if t >= w:
+        return z1 + band_m - v * (t - w), -v, 0.0
+    # cubic Hermite from (top, rest) to (z1 + band_m, -v) over w
+    u = max(t, 0.0) / w
+    d, m = z1 + band_m - top, -v * w
+    z = top + d * (3.0 * u**2 - 2.0 * u**3) + m * (u**3 - u**2)
+    dz = (d * (6.0 * u - 6.0 * u**2) + m * (3.0 * u**2 - 2.0 * u)) / w
+    ddz = (d * (6.0 - 12.0 * u) + m * (6.0 * u - 2.0)) / w**2
+    return z, dz, ddz
 
 
 def swing_force(
