@@ -150,6 +150,11 @@ class SwingConfig:
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
             descending), so with a half share the band takes 0.04 s or less: 1.25 m/s or more.
+            0.8 (1.0 m/s in the band for those swings, a steeper cubic above it): 163 instead of
+            167 of the 180 decision runs above (0.5 m/s 24 + 29, 1.0 m/s 30 + 29, 2.0 m/s 27 +
+            24): not kept. Nor ending each swing at its measured touchdown in the descent (the
+            step shortened to the touchdown, ``LocomotionController`` then at the next step):
+            seeds 9500-9529, 0.5/1.0/2.0 m/s, 22/28/24 of 30 against 26/29/25 without the band.
     """
 
     apex_m: float = 0.06
