@@ -8,7 +8,7 @@ BENCHMARKS.md. The tracking bounds are what the controller achieves there with s
 the issue's targets (RMS height error 1.5 cm, RMS pitch 3 deg, median touchdown foot pitch
 0.1 rad), which it does not reach yet (BENCHMARKS.md). The foot pitch counts landings only (after
 at least ``MIN_FLIGHT_S`` in the air): with the step QP, 0.113 rad at 1.0 m/s and 0.236 at 2.0
-(2026-12-15; the step rules: 0.238 at 2.0). Counting the first contact and the bounces as well,
+(2026-12-15; the step rules: 0.238 at 2.0); with the touchdown band (e607b87) 0.116 and 0.251. Counting the first contact and the bounces as well,
 as this test did before, the rules met 0.1 at 2.0 m/s through those extra contacts alone.
 """
 
@@ -19,7 +19,7 @@ import pytest
 from afmpc.sweep import WALKED, CourseTask, walk_course
 
 SEED, STONES, PLATFORM_M = 5017, 6, 1.35
-#: median touchdown foot pitch measured there (0.113, 0.236 rad) with some margin
+#: median touchdown foot pitch measured there (0.116, 0.251 rad on e607b87) with some margin
 FOOT_PITCH_BOUND_RAD = {1.0: 0.15, 2.0: 0.3}
 
 
