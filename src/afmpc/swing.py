@@ -122,7 +122,9 @@ class SwingConfig:
             turned back; seeds 9100-9139). Seeds 9100-9119, base -> on: 0.5 m/s 2 -> 1 of 20,
             1.0 m/s 19 -> 16 of 20 (2 touchdowns missing a stone top); check seeds 9140-9149:
             1.5 m/s 9 -> 8 of 10, 2.0 m/s 7 -> 6 of 10 (forward pitch falls: the foot held high
-            over the landing stone comes down late).
+            over the landing stone comes down late). With the touchdown band (e607b87, seeds
+            9500-9529, off -> on): 0.5 m/s 26 -> 26, 1.0 m/s 30 -> 29, 2.0 m/s 25 -> 17 of 30
+            (touchdowns off a stone top 9 of the 13 failures).
         clearance_keeps_rule: with clearance, keep the rule's swing where it clears (by
             clear_margin_m), so only the fast swings change. With clear_margin_m 0.025 (0.03 is
             the rule's own clearance at 0.5-1.0 m/s) it changed nothing at those speeds on the
