@@ -148,6 +148,8 @@ class SwingConfig:
             25 -> 25; 9540-9569 0.5 m/s 24 -> 30, 1.0 m/s 29 -> 30, 2.0 m/s 22 -> 26 of 30 (157
             -> 167 of 180), trunk pitch at 2.0 m/s 0.111 -> 0.100 rad (median RMS). It applies
             on platforms too, whose tops are known: a swing there lands at the band's speed.
+            On the 400 reporting runs of BENCHMARKS.md (measured after the decision) it is a wash:
+            0.5/1.0/1.5/2.0 m/s 83/94/95/85 -> 82/99/96/80 of 100, the loss at 2.0 m/s.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
