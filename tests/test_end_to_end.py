@@ -8,8 +8,9 @@ BENCHMARKS.md. The tracking bounds are what the controller achieves there with s
 the issue's targets (RMS height error 1.5 cm, RMS pitch 3 deg, median touchdown foot pitch
 0.1 rad), which it does not reach yet (BENCHMARKS.md). The foot pitch counts landings only (after
 at least ``MIN_FLIGHT_S`` in the air): with the step QP, 0.113 rad at 1.0 m/s and 0.236 at 2.0
-(2026-12-15; the step rules: 0.238 at 2.0); with the touchdown band (e607b87) 0.116 and 0.251. Counting the first contact and the bounces as well,
-as this test did before, the rules met 0.1 at 2.0 m/s through those extra contacts alone.
+(2026-12-15; the step rules: 0.238 at 2.0); with the touchdown band (e607b87) 0.116 and 0.251.
+Counting the first contact and the bounces as well, as this test did before, the rules met 0.1
+at 2.0 m/s through those extra contacts alone.
 """
 
 from __future__ import annotations
