@@ -139,8 +139,11 @@ class SwingConfig:
         touchdown_band_m: the heights a landing stone's top may have above the nominal one [m]
             (the generator's +-0.05 m, ``CourseParams.height_perturbation_m``): the descent
             crosses the band [nominal, nominal + touchdown_band_m] at a constant speed, so a foot
-            meets a stone anywhere in it at that speed, and goes on at it below the nominal top
-            as a late foot does (``descend_mps``). 0: the smootherstep down to the nominal top,
+            meets a stone anywhere in it at that speed; below the nominal top a late foot searches
+            on at ``descend_mps``. The descent is a cubic, not a smootherstep, so with ``quintic``
+            its acceleration still jumps where it starts and where the band begins (no
+            feedforward uses it: ``ControllerConfig.swing_feedforward`` is off). 0: the
+            smootherstep down to the nominal top,
             at rest there, which met a top 4-5 cm higher at its fastest: 2-3 m/s with the PD's
             lag at 0.5 m/s, the line foot then bounced 1 cm into the rear corner of a 4 cm stone
             and slid back off it (seed 9514). Decision seeds, optimized mode, start platforms
@@ -382,7 +385,10 @@ def touchdown_band_s(config: SwingConfig, duration_s: float, descend_start: floa
     if config.touchdown_band_m <= 0.0:
         return 0.0
     descent_s = (1.0 - descend_start) * duration_s
-    return min(config.touchdown_band_m / config.descend_mps, config.touchdown_band_share * descent_s)
+    share_s = config.touchdown_band_share * descent_s
+    if config.descend_mps <= 0.0:  # a late foot that does not search: the share alone
+        return share_s
+    return min(config.touchdown_band_m / config.descend_mps, share_s)
 
 
 def _banded_descent(

@@ -325,10 +325,10 @@ class TrajOptProblem:
         on_stone = np.array([lay.foothold_kind(l) == "stone" for l in touchdowns])
         # a foot landing beside the stance foot on its stone (step-to) follows 6g sideways only:
         # along x both footholds are the stone's, and 6g at both would stop the body between them
-        band = np.where(on_stone, 0.0, tol)
-        band[[lay.is_beside(l) for l in touchdowns]] = np.inf
+        x_tol = np.where(on_stone, 0.0, tol)
+        x_tol[[lay.is_beside(l) for l in touchdowns]] = np.inf
         zero = np.zeros(S)
-        add(g_policy, np.column_stack([-band, zero]).ravel(), np.column_stack([band, zero]).ravel())
+        add(g_policy, np.column_stack([-x_tol, zero]).ravel(), np.column_stack([x_tol, zero]).ravel())
 
         self._g_lb = np.concatenate(lbg)
         self._g_ub = np.concatenate(ubg)
