@@ -204,3 +204,14 @@ def test_states_are_interpolate_bit_for_bit(plan):
     x = plan.states(t)
     assert x.shape == (t.size, 12)
     assert x.tobytes() == np.array([plan.interpolate(ti)[0] for ti in t]).tobytes()
+
+
+def test_interpolate_reads_the_spline_bit_for_bit(plan):
+    """Plan.interpolate evaluates the degree-1 spline itself (no BSpline call per tick): the same
+    bits as BSpline at knots, between them, at the ends and at times a rounding away from knots."""
+    rng = np.random.default_rng(7)
+    inside = rng.uniform(0.0, plan.duration, 2000)
+    near = np.concatenate([np.nextafter(plan.t, -np.inf), np.nextafter(plan.t, np.inf)])
+    t = np.clip(np.concatenate([inside, plan.t, near]), plan.t[0], plan.t[-1])
+    for ti in t:
+        assert plan._spline_at(float(ti)).tobytes() == plan._spline(float(ti)).tobytes(), ti

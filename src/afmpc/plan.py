@@ -14,6 +14,7 @@ down, i.e. the stance foot of the step that would follow).
 
 from __future__ import annotations
 
+import bisect
 import json
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -213,8 +214,9 @@ class Plan:
         last = self._last_interpolation
         if last.get("t") != t:
             # _values and _knot for one time, with Python's min/max for numpy's clip (~5 us each)
-            y = self._spline(min(max(t, self.t[0]), self.t[-1]))
-            knot = min(max(int(np.searchsorted(self.t, t, side="right")) - 1, 0), self.n_intervals)
+            times = self._knot_times
+            y = self._spline_at(min(max(t, times[0]), times[-1]))
+            knot = min(max(bisect.bisect_right(times, t) - 1, 0), self.n_intervals)
             last["t"], last["value"] = t, (y[:12], y[12:].reshape(2, 3), self.contact[knot])
         x, p, c = last["value"]
         return x.copy(), p.copy(), c.copy()
@@ -237,14 +239,41 @@ class Plan:
     def _spline(self) -> BSpline:
         """Piecewise-linear interpolant (degree-1 B-spline) of [x (12), p_foot (6)] over the knots.
 
-        Built once per plan; evaluating it is half the cost of locating the interval and blending
-        by hand (16 vs 33 us per call, measured), and equal to that to 1e-14. scipy.interpolate is
+        Built once per plan: :meth:`states` evaluates it for a horizon, :meth:`_spline_at` (its
+        arithmetic, bit for bit) for the one time of a tick. (Blending the two knots by hand is
+        equal to it only to 1e-14: another order of operations.) scipy.interpolate is
         imported here, not with the module: its import (0.5-1.3 s) was most of a cold ``afmpc
         plan``, which never interpolates."""
         from scipy.interpolate import make_interp_spline
 
         y = np.concatenate([self.x, self.p_foot.reshape(self.t.size, 6)], axis=1)
         return make_interp_spline(self.t, y, k=1)
+
+    @cached_property
+    def _knot_times(self) -> list[float]:
+        """The knot times as Python floats: bisect on them is np.searchsorted's answer for one time
+        at a tenth of its cost."""
+        return self.t.tolist()
+
+    @cached_property
+    def _spline_knots(self) -> tuple[list[float], np.ndarray]:
+        """The spline's knots (as Python floats, for bisect) and coefficients (n, 18)."""
+        spline = self._spline
+        return spline.t.tolist(), np.ascontiguousarray(spline.c)
+
+    def _spline_at(self, t: float) -> np.ndarray:
+        """The spline (18,) at one time t within the knots, as ``self._spline(t)`` gives it, bit for
+        bit: the same interval (``t_l <= t < t_l+1``, the last one at the end) and the same de Boor
+        arithmetic for degree 1 (scipy's ``_deBoor_D`` and ``evaluate_spline``), without the
+        ~15 us of BSpline's per-call checks (the tracker reads the plan once per 1 kHz tick)."""
+        knots, c = self._spline_knots
+        n = len(knots) - 2  # coefficients of a degree-1 spline
+        l = min(max(bisect.bisect_right(knots, t) - 1, 1), n - 1)
+        xa, xb = knots[l], knots[l + 1]
+        w = 1.0 / (xb - xa)
+        h0 = 0.0 + w * (xb - t)  # de Boor's basis: h[0] = 0, h[0] += w (xb - t); h[1] = w (t - xa)
+        h1 = w * (t - xa)
+        return (c[l - 1] * h0 + 0.0) + c[l] * h1  # out = 0; out += c h0; out += c h1
 
     def states(self, t: np.ndarray) -> np.ndarray:
         """x_ref (len(t), 12) at times ``t`` [s], as :meth:`interpolate` gives each (the same values,
