@@ -503,3 +503,19 @@ def test_foot_drift_is_the_derivative_of_the_foot_velocity(robot, states):
             velocities.append(np.einsum("fij,j->fi", robot.foot_jacobians(), v))
         fd = (velocities[0] - velocities[1]) / (2 * h)
         np.testing.assert_allclose(drift, fd, atol=1e-5 * (1.0 + np.abs(fd).max()))
+
+
+def test_foot_poses_follow_every_update(robot):
+    """The feet's positions and rotations are read once per update (one placement read for both):
+    each update gives the new configuration's, as Pinocchio's frames have them, in new arrays."""
+    q = robot.standing_configuration()
+    for k in range(3):
+        q = q.copy()
+        q[7 + k] += 0.1
+        robot.update(q)
+        p, R = robot.foot_positions(), robot.foot_rotations()
+        for n, f in enumerate(robot.foot_frame_ids):
+            assert p[n].tobytes() == robot.pin_data.oMf[f].translation.tobytes()
+            assert R[n].tobytes() == robot.pin_data.oMf[f].rotation.tobytes()
+        p[:] = 0.0  # a caller's array: the model's next answer is unchanged
+        assert robot.foot_positions().tobytes() != p.tobytes()

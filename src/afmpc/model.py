@@ -179,6 +179,7 @@ class RobotModel:
         self._J_feet: np.ndarray | None = None  # the foot Jacobians of it, likewise
         self._v: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # the feet's Jdot v, computed when first asked for
+        self._foot_placements: np.ndarray | None = None  # the feet's (2, 4, 4), likewise
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
@@ -219,21 +220,28 @@ class RobotModel:
         self._M_inv = None
         self._drift = None
         self._J_feet = None
+        self._foot_placements = None
 
     def _data(self) -> pin.Data:
         if self._q is None:
             raise RuntimeError("RobotModel.update(q, v) must be called before its queries")
         return self.pin_data
 
+    def _feet(self) -> np.ndarray:
+        """The feet's world placements (2, 4, 4), read from Pinocchio once per update: a tick asks
+        for their positions and rotations, and each read of a frame costs a Python SE3 object."""
+        if self._foot_placements is None:
+            pd = self._data()
+            self._foot_placements = np.array([pd.oMf[f].homogeneous for f in self.foot_frame_ids])
+        return self._foot_placements
+
     def foot_positions(self) -> np.ndarray:
-        """World positions (2, 3) [m] of the two foot_center sites."""
-        pd = self._data()
-        return np.array([pd.oMf[f].translation for f in self.foot_frame_ids])
+        """World positions (2, 3) [m] of the two foot_center sites (a new array)."""
+        return self._feet()[:, :3, 3].copy()
 
     def foot_rotations(self) -> np.ndarray:
-        """World rotation matrices (2, 3, 3) of the two feet."""
-        pd = self._data()
-        return np.array([pd.oMf[f].rotation for f in self.foot_frame_ids])
+        """World rotation matrices (2, 3, 3) of the two feet (a new array)."""
+        return self._feet()[:, :3, :3].copy()
 
     def hip_positions(self) -> np.ndarray:
         """World positions (2, 3) [m] of the two thigh-joint (hip) sites."""
