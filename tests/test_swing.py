@@ -301,3 +301,21 @@ def test_the_touchdown_band_is_crossed_at_constant_speed_and_the_descent_is_smoo
 def test_bad_touchdown_band_raises(kwargs) -> None:
     with pytest.raises(ConfigError, match="touchdown_band"):
         SwingConfig(**kwargs)
+
+
+def test_foothold_rounds_as_the_array_expression() -> None:
+    """foothold works on Python floats: the same bits as the array expression it stands for."""
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        p, v, vd = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
+        t, tp, k = rng.uniform(0.1, 0.5, 3)
+        expected = p[:2] + 0.5 * (t + tp) * v / 2.0 + k * (v - vd)
+        assert foothold(p, v, vd, t, tp, k).tobytes() == expected.tobytes()
+
+
+def test_swing_gains_are_the_config_tuples() -> None:
+    cfg = SwingConfig(kp=(1.0, 2.0, 3.0), kd_foot=(0.5, 0.25, 0.125))
+    kp, kd, kp_foot, kd_foot = cfg.gains
+    assert kp.tolist() == [1.0, 2.0, 3.0] and kd.tolist() == list(cfg.kd)
+    assert kp_foot.tolist() == list(cfg.kp_foot) and kd_foot.tolist() == [0.5, 0.25, 0.125]
+    assert cfg.gains is cfg.gains and not kp.flags.writeable  # made once, shared read-only

@@ -82,6 +82,7 @@ class LocomotionController:
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
         self._step_solver = QpSolver(step_events.STEP_QP_SETTINGS)
+        self._tau_min = -robot.tau_max  # the clip's bounds, made once
         self.mpc_failures = 0
         self.wbc_failures = 0
 
@@ -324,7 +325,9 @@ class LocomotionController:
                 self._liftoff.pop(key, None)
                 self._swing_vf.pop(key, None)
                 continue
-            p0 = self._liftoff.setdefault(key, p_feet[foot].copy())
+            p0 = self._liftoff.get(key)
+            if p0 is None:  # the swing's first tick: where it lifts off
+                p0 = self._liftoff[key] = p_feet[foot].copy()
             # A scheduled stance foot still in the air is late: it aims where its swing should have
             # ended, the foothold of the previous step, and keeps descending to find the stone.
             # It keeps the target its swing ended at: the foothold correction follows the body,
@@ -395,7 +398,7 @@ class LocomotionController:
         waits = phase.step.hold and cfg.liftoff_hold.late_landing
         by_phase = phase.phase >= cfg.touchdown_phase and not waits
         stance = scheduled & (state.contact | by_phase)
-        if not stance.any():
+        if not (stance[0] or stance[1]):  # stance.any(), without its Python-side dispatch
             # Late touchdown: the feet still on the ground keep supporting the robot (the WBC gives
             # them force through its relaxation) rather than pushing with a leg in the air; with no
             # foot on the ground both legs swing towards their footholds.
@@ -442,6 +445,8 @@ class LocomotionController:
             swing_ff = robot.nonlinear_effects()[6:]
 
         swing_target = p_feet.copy()
+        R_heading = rot_z(target.rpy[2]) if swing else None
+        _, _, kp_foot, kd_foot = cfg.swing.gains
         for foot, (p_des, v_des, _) in swing.items():
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
@@ -450,8 +455,8 @@ class LocomotionController:
             # Keep the foot level and heading along the reference yaw (the course direction, not the
             # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
             R_foot = foot_rotations[foot]
-            e = pin.log3(rot_z(target.rpy[2]) @ R_foot.T)
-            moment = np.asarray(cfg.swing.kp_foot) * e - np.asarray(cfg.swing.kd_foot) * (J[foot, 3:] @ v)
+            e = pin.log3(R_heading @ R_foot.T)
+            moment = kp_foot * e - kd_foot * (J[foot, 3:] @ v)
             tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15
             if cfg.swing_bias_compensation:
                 tau_sw += swing_ff[joints]
@@ -460,7 +465,8 @@ class LocomotionController:
                 lim = cfg.swing.hip_yaw_torque_max_nm
                 tau_sw[HIP_YAW] = min(max(tau_sw[HIP_YAW], -lim), lim)  # np.clip's value, 4x cheaper
             tau[joints] = tau_sw
-        tau = np.clip(tau, -robot.tau_max, robot.tau_max)
+        # np.clip's values (min(max(tau, lo), hi)) without its Python-side wrapper
+        np.minimum(np.maximum(tau, self._tau_min, out=tau), robot.tau_max, out=tau)
         info = ControlInfo(
             tau=tau,
             u_mpc=u_mpc,

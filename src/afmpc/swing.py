@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -188,6 +189,15 @@ class SwingConfig:
     touchdown_band_m: float = 0.05
     touchdown_band_share: float = 0.5
 
+    @cached_property
+    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(kp, kd, kp_foot, kd_foot) as read-only arrays, made once (a frozen config keeps them):
+        eq. 16 and the foot's orientation PD read them every tick for each swinging foot."""
+        out = tuple(np.array(g, float) for g in (self.kp, self.kd, self.kp_foot, self.kd_foot))
+        for a in out:
+            a.flags.writeable = False
+        return out
+
     def __post_init__(self) -> None:
         if not 0.0 <= self.touchdown_band_m <= 0.3:
             raise ConfigError(f"swing touchdown_band_m must be in [0, 0.3] m, got {self.touchdown_band_m}")
@@ -230,12 +240,20 @@ def foothold(
     p_hip + T_stance/2 * v. Only x and y are returned: the height comes from the terrain.
     """
     t_prev = t_stance_s if t_stance_prev_s is None else t_stance_prev_s
-    v = np.asarray(v)[:2]
-    return (
-        np.asarray(p_hip)[:2]
-        + 0.5 * (t_stance_s + t_prev) * v / 2.0
-        + feedback_gain_s * (v - np.asarray(v_des)[:2])
+    half = 0.5 * (t_stance_s + t_prev)
+    # x and y on Python floats, each with the operations (and so the rounding) of the array
+    # expression p + half v / 2 + k (v - v_des), at a fraction of its per-call cost (every tick)
+    return np.array(
+        [
+            p + half * vi / 2.0 + feedback_gain_s * (vi - vd)
+            for p, vi, vd in zip(_xy(p_hip), _xy(v), _xy(v_des), strict=True)
+        ]
     )
+
+
+def _xy(a: np.ndarray) -> list[float]:
+    """The first two entries of a vector as Python floats."""
+    return np.asarray(a, float)[:2].tolist()
 
 
 #: Peak |second derivative| of the unit smootherstep (quintic) and smoothstep (cubic) segments.
@@ -417,4 +435,5 @@ def swing_force(
     v: np.ndarray,
 ) -> np.ndarray:
     """Eq. 16: Cartesian PD force (3,) [N] on the swing foot."""
-    return np.asarray(config.kp) * (p_des - p) + np.asarray(config.kd) * (v_des - v)
+    kp, kd, _, _ = config.gains
+    return kp * (p_des - p) + kd * (v_des - v)
