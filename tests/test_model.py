@@ -16,6 +16,11 @@ T = blockdiag(R, I3, I10):
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -30,6 +35,8 @@ from afmpc.model import (
     TOE_SITES,
     TRUNK_BODY,
     mj_to_pin,
+    mjcf_motors,
+    mjcf_site_positions,
     pin_to_mj,
     rot_z,
 )
@@ -519,3 +526,38 @@ def test_foot_poses_follow_every_update(robot):
             assert R[n].tobytes() == robot.pin_data.oMf[f].rotation.tobytes()
         p[:] = 0.0  # a caller's array: the model's next answer is unchanged
         assert robot.foot_positions().tobytes() != p.tobytes()
+
+
+def test_mjcf_reads_agree_with_mujoco(robot, tmp_path):
+    """The torque limits and the foot sites read from the MJCF file itself (so that planning does
+    not import MuJoCo) are MuJoCo's compiled values, bit for bit; a file the reader cannot take
+    as written is refused, not misread."""
+    m = robot.mj_model
+    joints, tau_max = mjcf_motors(robot.xml_path)
+    assert joints == tuple(m.joint(int(m.actuator_trnid[a, 0])).name for a in range(m.nu))
+    assert tau_max.tobytes() == np.array(m.actuator_forcerange[:, 1]).tobytes()
+    assert robot.tau_max.tobytes() == tau_max.tobytes()
+    names = FOOT_SITES + TOE_SITES + HEEL_SITES
+    for name, pos in mjcf_site_positions(robot.xml_path, names).items():
+        assert pos.tobytes() == np.array(m.site(name).pos).tobytes(), name
+    text = robot.xml_path.read_text()
+    no_range = tmp_path / "no_range.xml"
+    no_range.write_text(text.replace('forcerange="-50 50" ', "", 1))
+    with pytest.raises(ValueError, match="forcerange"):
+        mjcf_motors(no_range)
+    with pytest.raises(ValueError, match="no site"):
+        mjcf_site_positions(robot.xml_path, ("no_such_site",))
+
+
+def test_planning_does_not_import_mujoco():
+    """A robot model and the planner's NLP module load without MuJoCo (its import was a tenth of a
+    cold ``afmpc plan``); the simulator's first use of ``mj_model`` loads it."""
+    code = (
+        "import sys; from afmpc.model import RobotModel; import afmpc.trajopt; from afmpc.contact import "
+        "ContactLimits; r = RobotModel(); ContactLimits(); print('mujoco' in sys.modules); "
+        "r.mj_model; print('mujoco' in sys.modules)"
+    )
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")]))
+    out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
+    assert out.stdout.split() == ["False", "True"]

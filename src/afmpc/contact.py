@@ -17,7 +17,6 @@ import math
 from dataclasses import dataclass, field
 from functools import cache
 
-import mujoco
 import numpy as np
 
 from afmpc.errors import ConfigError
@@ -79,13 +78,13 @@ class FootGeometry:
 def foot_geometry(xml_path: str | None = None) -> FootGeometry:
     """The foot's toe and heel lengths read from the robot's MJCF sites (left foot; the right
     foot must match). ``xml_path`` None: the packaged model."""
-    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, robot_xml_path
+    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, mjcf_site_positions, robot_xml_path
 
-    model = mujoco.MjModel.from_xml_path(str(xml_path or robot_xml_path()))
+    pos = mjcf_site_positions(xml_path or robot_xml_path(), FOOT_SITES + TOE_SITES + HEEL_SITES)
     out = []
     for centre, toe, heel in zip(FOOT_SITES, TOE_SITES, HEEL_SITES, strict=True):
-        c = model.site(centre).pos
-        t, h = model.site(toe).pos - c, model.site(heel).pos - c
+        c = pos[centre]
+        t, h = pos[toe] - c, pos[heel] - c
         if abs(t[1]) + abs(t[2]) + abs(h[1]) + abs(h[2]) > 1e-12 or not t[0] > 0.0 > h[0]:
             raise ConfigError(f"{toe}/{heel}: toe and heel must lie on the foot's x axis, either side")
         out.append(FootGeometry(toe_m=float(t[0]), heel_m=float(-h[0])))

@@ -15,16 +15,20 @@ Conventions used throughout afmpc:
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
 from afmpc.errors import IKError
+
+if TYPE_CHECKING:
+    import mujoco
 
 LEGS = ("L", "R")
 LEG_JOINTS = ("hip_yaw", "hip_roll", "thigh", "knee", "ankle")
@@ -54,6 +58,38 @@ L_SELECT = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 def robot_xml_path() -> Path:
     """Path of the robot's MJCF file inside the installed package."""
     return Path(str(resources.files("afmpc") / "assets" / "biped.xml"))
+
+
+def mjcf_motors(xml_path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
+    """The joints the MJCF's actuators drive, in actuator order, and their torque limits (10,) [N m]
+    (the upper ends of their ``forcerange``), read from the file itself: planning needs them but
+    not MuJoCo, whose import (0.1-0.3 s) was a tenth of a cold ``afmpc plan``. Every actuator
+    must be a ``<motor>`` naming its joint and forcerange (the packaged robot's are);
+    ``tests/test_model.py`` checks the values against MuJoCo's compiled model."""
+    joints, limits = [], []
+    for actuator in ElementTree.parse(xml_path).getroot().iterfind("actuator/*"):
+        a = actuator.attrib
+        if actuator.tag != "motor" or "joint" not in a or "forcerange" not in a:
+            raise ValueError(f"{xml_path}: every actuator must be a <motor> with a joint and a forcerange")
+        joints.append(a["joint"])
+        limits.append(float(a["forcerange"].split()[1]))
+    return tuple(joints), np.array(limits)
+
+
+def mjcf_site_positions(xml_path: str | Path, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Each named site's ``pos`` (3,) [m] in its body's frame, read from the MJCF file itself (see
+    :func:`mjcf_motors`); the sites must give it explicitly."""
+    out = {}
+    for site in ElementTree.parse(xml_path).getroot().iter("site"):
+        name = site.attrib.get("name")
+        if name in names:
+            if "pos" not in site.attrib:
+                raise ValueError(f"{xml_path}: site {name} must give its pos")
+            out[name] = np.array([float(x) for x in site.attrib["pos"].split()])
+    missing = [n for n in names if n not in out]
+    if missing:
+        raise ValueError(f"{xml_path}: no site named {missing}")
+    return out
 
 
 def rot_z(yaw: float) -> np.ndarray:
@@ -153,7 +189,6 @@ class RobotModel:
 
     def __init__(self, xml_path: str | Path | None = None) -> None:
         self.xml_path = Path(xml_path) if xml_path is not None else robot_xml_path()
-        self.mj_model = mujoco.MjModel.from_xml_path(str(self.xml_path))
         self.pin_model = pin.buildModelFromMJCF(str(self.xml_path))
         self.pin_data = self.pin_model.createData()
         pm = self.pin_model
@@ -168,11 +203,9 @@ class RobotModel:
         self.trunk_inertia = np.array(pm.inertias[1].inertia)
         self.q_min = np.array(pm.lowerPositionLimit[7:])
         self.q_max = np.array(pm.upperPositionLimit[7:])
-        mj = self.mj_model
-        act_joint = [mj.joint(int(mj.actuator_trnid[a, 0])).name for a in range(mj.nu)]
-        if tuple(act_joint) != JOINT_NAMES:
-            raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {act_joint}")
-        self.tau_max = np.array(mj.actuator_forcerange[:, 1])
+        act_joint, self.tau_max = mjcf_motors(self.xml_path)
+        if act_joint != JOINT_NAMES:
+            raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {list(act_joint)}")
         self.gravity = np.array(pm.gravity.linear)
         self._q: np.ndarray | None = None  # the configuration of the last update
         self._M_inv: np.ndarray | None = None  # M^-1 of it, computed when first asked for
@@ -180,6 +213,13 @@ class RobotModel:
         self._v: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # the feet's Jdot v, computed when first asked for
         self._foot_placements: np.ndarray | None = None  # the feet's (2, 4, 4), likewise
+
+    @cached_property
+    def mj_model(self) -> mujoco.MjModel:
+        """MuJoCo's model of the file, loaded on first use (planning needs only Pinocchio's)."""
+        import mujoco
+
+        return mujoco.MjModel.from_xml_path(str(self.xml_path))
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:

@@ -32,8 +32,6 @@ import types
 import warnings
 from contextlib import AbstractContextManager
 
-from threadpoolctl import threadpool_limits
-
 PORTABLE = "proxsuite.proxsuite_pywrap"
 
 
@@ -109,4 +107,6 @@ def install_qp_build_hook() -> None:
 
 def blas_threads(n: int = 1) -> AbstractContextManager:
     """Pin the BLAS libraries loaded so far (numpy's and scipy's OpenBLAS) to ``n`` threads."""
+    from threadpoolctl import threadpool_limits  # by the first run, not by ``import afmpc``
+
     return threadpool_limits(limits=n, user_api="blas")
