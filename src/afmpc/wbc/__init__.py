@@ -162,7 +162,9 @@ class Wbc:
         robot = self.robot
         R, p = robot.trunk_pose()
         yaw = yaw_of(R)  # as TickState.of
-        M = robot.mass_matrix()
+        # the tick's mass matrix, C-ordered (the type warm_up compiled for) and a copy (the model's
+        # is overwritten by its next update): the kernel reads it and the problem keeps it
+        M = np.array(robot.mass_matrix(), order="C")
         rows, rows_lo, rows_hi = self._contact_limit.foot_block
         e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ R.T)  # as BodyOrientationTask's
         has_cop = cop is not None and bool(stance)
@@ -170,7 +172,7 @@ class Wbc:
         # compiled for, so no tick waits for another specialization
         c = np.ascontiguousarray
         ok, out = compiled.build(
-            c(M), c(robot.mass_matrix_inverse()), robot.nonlinear_effects(), c(R), c(p), c(v),
+            M, c(robot.mass_matrix_inverse()), robot.nonlinear_effects(), c(R), c(p), c(v),
             robot.foot_jacobians(), float(np.cos(yaw)), float(np.sin(yaw)), pattern.feet, c(u, float),
             c(target.p, float), c(target.v, float), c(target.a, float), e_ori, c(target.omega, float),
             self._gains, float(self.config.kd_foot_pitch), float(self.config.damping), rows, rows_lo,
@@ -184,7 +186,7 @@ class Wbc:
         key = (stance, (n, N_BASE, rows_all.shape[0] - N_BASE))
         return WbcProblem(
             pattern.H, np.zeros(n), rows_all[:N_BASE], upper[:N_BASE], rows_all[N_BASE:], lower[N_BASE:],
-            upper[N_BASE:], key=key, qdd_cmd=qdd, terms=terms, M=M.copy(),
+            upper[N_BASE:], key=key, qdd_cmd=qdd, terms=terms, M=M,
             stacked=(rows_all, upper, lower),
         )
 
