@@ -149,3 +149,23 @@ def test_the_goal_is_reached_standing_on_it_not_diving_past_its_line(robot) -> N
     q_air[2] += 0.1  # the same place with the feet in the air
     sim.reset(q_air)
     assert stop(sim) is None
+
+
+def test_trunk_angles_follow_the_rotation_they_are_kept_with(robot, terrain: Terrain) -> None:
+    """The state read and the fall check share the trunk's roll-pitch-yaw of one rotation: a new
+    rotation (a step, or the pose set by hand) gives new angles, as rpy_from_matrix computes them."""
+    import mujoco
+
+    from afmpc.model import rpy_from_matrix
+
+    sim = Simulator(terrain, robot)
+    for k in range(3):
+        if k == 1:
+            sim.step(np.zeros(10))
+        if k == 2:  # tilted by hand, no step
+            q = sim.standing_pose()
+            q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)).coeffs()
+            sim.reset(q)
+        R = sim.data.xmat[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")].reshape(3, 3)
+        assert sim.state().x[0:3].tobytes() == rpy_from_matrix(R).tobytes()
+    assert sim.state().x[0:3] == pytest.approx([0.1, -0.2, 0.3], abs=1e-12)

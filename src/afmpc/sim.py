@@ -117,6 +117,7 @@ class Simulator:
         robot_bodies = {b for b in range(m.nbody) if self._is_descendant(b, self._trunk_body)}
         self._robot_geom = tuple(bool(m.geom_bodyid[g] in robot_bodies) for g in range(m.ngeom))
         self._stone_of_geom = {int(m.geom(f"stone_{i}").id): i for i in range(len(terrain.stones))}
+        self._rpy_of: tuple[bytes, np.ndarray] = (b"", np.zeros(3))  # (trunk rotation, its rpy)
         qadr = m.jnt_qposadr[m.joint(ROOT_JOINT).id]
         if qadr != 0:
             raise ValueError("the robot's root joint must be the first joint of the scene")
@@ -167,6 +168,16 @@ class Simulator:
         q[2] = start.top - feet[:, 2].mean()
         return q
 
+    def _trunk_rpy(self) -> np.ndarray:
+        """Roll, pitch, yaw (3,) of the trunk's rotation now (not to be written): kept with the
+        rotation it was computed from, since the fall check after a step and the next tick's
+        state read the same one."""
+        R = self.data.xmat[self._trunk_body].reshape(3, 3)
+        key = R.tobytes()
+        if key != self._rpy_of[0]:
+            self._rpy_of = (key, _rpy(R))
+        return self._rpy_of[1]
+
     @property
     def time_s(self) -> float:
         return float(self.data.time)
@@ -176,7 +187,7 @@ class Simulator:
         q_pin, v_pin = mj_to_pin(d.qpos[:17], d.qvel[:16])
         R = d.xmat[self._trunk_body].reshape(3, 3)
         x = np.empty(12)
-        x[0:3] = _rpy(R)
+        x[0:3] = self._trunk_rpy()
         x[3:6] = d.qpos[0:3]
         x[6:9] = R @ d.qvel[3:6]
         x[9:12] = d.qvel[0:3]
@@ -211,8 +222,7 @@ class Simulator:
         """Why the robot counts as fallen now, or None while it is up."""
         d = self.data
         cfg = self.config
-        R = d.xmat[self._trunk_body].reshape(3, 3)
-        roll, pitch, _ = _rpy(R)
+        roll, pitch, _ = self._trunk_rpy()
         if max(abs(roll), abs(pitch)) > cfg.fall_tilt_rad:
             return f"trunk tilted (roll {roll:.2f}, pitch {pitch:.2f} rad)"
         p = d.qpos[0:3]
