@@ -31,7 +31,7 @@ __all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionControll
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
 
 
-@dataclass
+@dataclass(slots=True)  # made every tick: a slotted instance is the cheaper to create
 class ControlInfo:
     """Signals of one control tick, for logging."""
 

@@ -108,7 +108,8 @@ class GaitSchedule:
         self._phase: tuple[float, GaitPhase] | None = None
         self._samples: dict[int, Sample] = {}
         self._is_ss = np.array([s.swing_foot is not None for s in self.steps])
-        self._ss_before = np.concatenate([[0], np.cumsum(self._is_ss)])
+        # as Python ints: the tracker numbers steps several times a tick (numpy scalar reads cost more)
+        self._ss_before = [0, *np.cumsum(self._is_ss).tolist()]
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -251,7 +252,7 @@ class GaitSchedule:
         them, and for a double-support step (a settle phase, a held lift-off) the number of the
         single-support step that follows it. Past the end every virtual step counts."""
         n = len(self.steps)
-        return int(self._ss_before[min(j, n)]) + max(j - n, 0)
+        return self._ss_before[min(j, n)] + max(j - n, 0)
 
     def single_support_step(self, l: int) -> int:
         """Index of the l-th single-support step (the inverse of :meth:`single_support_index`)."""
