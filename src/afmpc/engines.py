@@ -26,13 +26,11 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from afmpc.errors import AfmpcError, ConfigError
+from afmpc.types import ENGINES
 
 #: Thread counts of the numerical libraries in the workers: the sweep uses the cores with processes,
 #: and the controllers' small matrices gain nothing from BLAS threads, only contention.
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-#: Engine names of ``afmpc compare --engine``.
-ENGINES = ("local", "ray")
 
 T = TypeVar("T")
 

@@ -13,6 +13,9 @@ import numpy as np
 CONTROLLERS = ("mpc", "mpc+wbc")
 #: How a walk picks its gait periods: one fixed period, the manual gap/speed rule, or the plan.
 MODES = ("fixed", "manual", "optimized")
+#: Engine names of ``afmpc compare --engine`` (:mod:`afmpc.engines`; here so that the CLI's parser
+#: does not import multiprocessing and concurrent.futures with it).
+ENGINES = ("local", "ray")
 
 
 @dataclass

@@ -8,10 +8,8 @@ from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
 from afmpc.cli._runs import add_controller_options, add_planner_options, out_dir, write_json
-from afmpc.engines import ENGINES
-from afmpc.report import NOT_WALKED
 from afmpc.terrain import MIN_START_LENGTH_M
-from afmpc.types import MODES
+from afmpc.types import ENGINES, MODES
 
 #: Row labels of the snapshot strip: the paper's cases 1-3, short enough for the row height.
 MODE_LABELS = {
@@ -160,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _report_failures(records: list[dict]) -> None:
     """Runs that never walked, so a sweep whose numbers are all '–' says why."""
+    from afmpc.report import NOT_WALKED
+
     for r in records:
         if r.get("outcome") in NOT_WALKED:
             print(f"course {r['course']} (seed {r['seed']}) {r['mode']}: {r['reason']}")
