@@ -3,7 +3,10 @@
 The cache lives in memory. Since the derivatives are assembled block by block
 (:mod:`afmpc.trajopt.blocks`) a build takes about 0.2 s, a third of a solve, so nothing is kept
 on disk. (With the whole-graph SX derivatives a build took 1.4-2.1 s idle; the built solver
-serialised to 121 MB that ``casadi.Function.load`` read back in 7.9 s, slower than building.)
+serialised to 121 MB that ``casadi.Function.load`` read back in 7.9 s, slower than building.
+With the block derivatives, 6 stones, 2026-12-22: 11.7 MB per layout, loaded in 0.12 s against
+a 0.17 s build, and 0.40-0.50 s against 0.54-0.62 s interleaved under load: the same plan, bit
+for bit, for a few hundredths of a second per cold ``afmpc plan``; not kept.)
 """
 
 from __future__ import annotations
