@@ -28,13 +28,16 @@ def _horizon(rng: np.random.Generator, k: int, params: SrbParams) -> tuple[np.nd
 
 
 @pytest.mark.parametrize("k", [1, 2, 10, 13])
-def test_condense_is_bitwise_the_plain_recursion(k: int) -> None:
+def test_condense_matches_the_plain_recursion(k: int) -> None:
+    """Equal to rounding: the same dot products, but BLAS may round a product of another width
+    differently (OpenBLAS's Haswell kernels: by 1-2 ulp on the random matrices, 2026-12-22)."""
     rng = np.random.default_rng(k)
     generic = (rng.normal(size=(k, NX_AUG, NX_AUG)), rng.normal(size=(k, NX_AUG, NU)))
     for Ad, Bd in [_horizon(rng, k, SrbParams()), generic]:
         for a, b in zip(condense(Ad, Bd), condense_reference(Ad, Bd), strict=True):
             assert a.shape == b.shape and a.flags.c_contiguous
-            assert a.tobytes() == b.tobytes()
+            scale = float(np.abs(b).max())
+            np.testing.assert_allclose(a, b, rtol=0.0, atol=8 * np.finfo(float).eps * scale)
 
 
 def test_condense_predicts_the_stepped_model() -> None:

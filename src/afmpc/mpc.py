@@ -179,8 +179,10 @@ def condense(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Block row i of [S_x | S_u] is [A_i..A_0 | A_i..A_1 B_0, ..., A_i B_{i-1}, B_i, 0, ...]: A_i times
     the block row above on its nonzero columns (one product a step instead of two full-width
     ones; the zero columns to the right stay zero), written in place. Each entry is the same dot
-    product as in the plain recursion x_{i+1} = A_i x_i + B_i u_i, so the result is bitwise that
-    of :func:`condense_reference` (tests check it).
+    product as in the plain recursion x_{i+1} = A_i x_i + B_i u_i, so the result is that of
+    :func:`condense_reference` to rounding (tests check it): BLAS may round a product of another
+    width differently (on this project's first machines it came out bit for bit; OpenBLAS's Haswell
+    kernels differ by 1-2 ulp on dense random matrices).
     """
     k = Ad.shape[0]
     M = np.zeros((k * NX_AUG, NX_AUG + k * NU))  # [S_x | S_u]
