@@ -34,6 +34,11 @@ class ControllerConfig:
             stone cannot react the moment of a leg accelerated at a few hundred m/s^2; the legs
             (47 % of the mass) swinging late and low under the PD alone is what today's gait and
             gains rely on.
+            Only the foot's vertical row as the task (2026-12-22, seeds 9600-9659 at 2.0 m/s, to
+            lift the 0.1 s swings that lag their rise by 9 cm): 51 -> 1 of 60, nearly all by roll;
+            the same task below the body's: 0 of the first 20. The leg's own operational-space
+            force for the planned vertical acceleration, without the WBC knowing it, threw the
+            trunk up into a flight phase on seed 9642.
         mpc_com_offset: tell the MPC where the whole robot's CoM is relative to the trunk's, so its
             rigid body feels the moment of the legs' weight (with a leg lifted, 2.6 kg hang 8 cm
             to the side); the paper's model has massless legs.

@@ -38,7 +38,11 @@ class SwingConfig:
             0.06 above clear_z_m = 0.05 gives at least 0.11 m (the old rule, 0.10 above the higher
             endpoint with the old shape, gave 21/32; 0.06 above 0.05 with that shape 18/32).
         vertical_fraction: share of the swing at each end with vertical motion only.
-        kp: Cartesian stiffness of eq. 16 (x, y, z) [N/m].
+        kp: Cartesian stiffness of eq. 16 (x, y, z) [N/m]. At 2.0 m/s a 0.10 s swing off the
+            first stone lags its rise by 9 cm (the foot 2 cm up where its path is 11 cm up) and its
+            heel scrapes that stone's front edge (2 of the 4 touchdowns off a top on seeds
+            9600-9659). Stiffer gains for shorter swings (kp (0.15 s / T)^2, kd 0.15 s / T, for
+            T < 0.15 s): 51 -> 48 of those 60 courses, 5 touchdowns off a top instead of 4: not kept.
         kd: Cartesian damping of eq. 16 (x, y, z) [N s/m]. x (along the course) 35: with 20 the
             fast forward swing (0.4 m in 70-120 ms) lagged and then overshot its target, landing
             +2.7 cm ahead on average; 35 takes the bias to -0.3 cm (median |error| 36 -> 12 mm,
@@ -60,7 +64,8 @@ class SwingConfig:
             landing near a stone's rear edge slid back off it (seed 9402 at 1.0 m/s). Stiff (30,
             kd 1) only while the foot rises (phase < rise_end), to lift a toe-down foot's toe off
             its stone at 2.0 m/s: seeds 9440-9454, 1.5 m/s 15/15 as before, 2.0 m/s 12 -> 13 of
-            15, within the spread: not kept.
+            15, within the spread: not kept. Stiff (30, kd 1) again with the touchdown band
+            (2026-12-22, seeds 9570-9599): 2.0 m/s 27 -> 16 of 30, again calves on stones.
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
@@ -153,7 +158,10 @@ class SwingConfig:
             -> 167 of 180), trunk pitch at 2.0 m/s 0.111 -> 0.100 rad (median RMS). It applies
             on platforms too, whose tops are known: a swing there lands at the band's speed.
             On the 400 reporting runs of BENCHMARKS.md (measured after the decision) it is a wash:
-            0.5/1.0/1.5/2.0 m/s 83/94/95/85 -> 82/99/96/80 of 100, the loss at 2.0 m/s.
+            0.5/1.0/1.5/2.0 m/s 83/94/95/85 -> 82/99/96/80 of 100, the loss at 2.0 m/s. A
+            platform's top is not perturbed; no band and no late-foot search below a platform's top
+            (seeds 9570-9599): 0.5 m/s 23 -> 22, 2.0 m/s 27 -> 24 of 30; the same and a search
+            that stops 5 cm below a stone's nominal top: 22 and 23: not kept.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it

@@ -20,7 +20,14 @@ class WbcConfig:
         kp_ori, kd_ori: PD gains of the trunk orientation task [1/s^2], [1/s].
         w_qdd_base: diagonal of H on the floating-base relaxation dqdd_b.
         w_qdd_joint: diagonal of H on the joint relaxation dqdd_j.
-        w_du: diagonal of K on the force relaxation du (per N^2 / (N m)^2).
+        w_du: diagonal of K on the force relaxation du (per N^2 / (N m)^2). At 2.0 m/s the WBC
+            gives about a third of the MPC's normal force (100-200 N of 300-500 N, seed 9592) with
+            the stance legs' torques at 40-60 % of their limits: its body PD outweighs the MPC's
+            input. Holding the WBC closer to it is worse (seeds 9570-9599, 2.0 / 0.5 m/s, of 30):
+            0.001: 25 / -, 0.01: 27 / 23, 0.1: 24 / 25, 1.0: 9 / 22. The MPC's rigid-body
+            prediction, not the legs' torque, is what fails there: the MPC given the stance legs'
+            torque limits at the current posture (tau = h - J^T u, over the steps a foot stays
+            down) made 2.0 m/s 27 -> 26 and 0.5 m/s 23 -> 23.
         damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
         limits: contact limits the relaxed input u + du must respect (eq. 13b).
         eps_abs: the QP solver's absolute tolerance; max_iter: its iteration limit (a 1 kHz loop
