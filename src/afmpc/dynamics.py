@@ -73,7 +73,14 @@ class SrbParams:
 
     Attributes:
         mass_kg: mass carried by the contact forces (the whole robot: the legs are lumped in).
-        inertia_body: (3, 3) rotational inertia about the CoM in the body frame [kg m^2].
+        inertia_body: (3, 3) rotational inertia about the CoM in the body frame [kg m^2]. The
+            default is the authors' (0.54, 0.52, 0.069), twice the pitch and roll inertia of this
+            robot held rigid in its nominal stance (Pinocchio's ccrba on the MJCF: 0.233, 0.222,
+            0.061, I_xz -0.015). That composite inertia in both the planner and the MPC
+            (2026-12-22, seeds 9570-9599 and 9600-9659): 0.5 m/s 23 + 56 -> 22 + 53, 2.0 m/s 27 +
+            51 -> 29 + 50 of 30 + 60; in the MPC alone, seeds 9570-9599: 23 -> 24, 27 -> 25. With it
+            the MPC-only height experiment stands (2.2 mm RMS, as with a trunk-like inertia)
+            instead of falling. Not kept on these counts, which are within the decisions' noise.
         gravity: (3,) gravitational acceleration [m/s^2].
     """
 
