@@ -34,11 +34,14 @@ from afmpc.model import (
     L_SELECT,
     TOE_SITES,
     TRUNK_BODY,
+    RobotModel,
     mj_to_pin,
     mjcf_motors,
     mjcf_site_positions,
+    motor_limits,
     pin_to_mj,
     rot_z,
+    site_positions,
 )
 
 N_CONFIGS = 20
@@ -547,6 +550,29 @@ def test_mjcf_reads_agree_with_mujoco(robot, tmp_path):
         mjcf_motors(no_range)
     with pytest.raises(ValueError, match="no site"):
         mjcf_site_positions(robot.xml_path, ("no_such_site",))
+
+
+def test_a_file_the_plain_reader_refuses_is_read_by_mujoco(robot, tmp_path):
+    """Torque limits and foot sites given through default classes (which the plain MJCF reader
+    does not resolve) still come out as MuJoCo compiles them."""
+    text = robot.xml_path.read_text()
+    motor_class = '<default class="yaw_motor"><motor forcerange="-33.5 33.5"/></default>'
+    text = text.replace("<default>", "<default>\n    " + motor_class, 1)
+    text = text.replace('joint="L_hip_yaw" ctrlrange="-33.5 33.5" forcerange="-33.5 33.5"',
+                        'joint="L_hip_yaw" class="yaw_motor" ctrlrange="-33.5 33.5"', 1)
+    site_class = '<default class="toe"><site pos="0.08 0 -0.04"/></default>'
+    text = text.replace("<default>", "<default>\n    " + site_class, 1)
+    text = text.replace('<site name="L_toe" pos="0.08 0 -0.04"', '<site name="L_toe" class="toe"', 1)
+    path = tmp_path / "classes.xml"
+    path.write_text(text)
+    with pytest.raises(ValueError):
+        mjcf_motors(path)
+    with pytest.raises(ValueError):
+        mjcf_site_positions(path, TOE_SITES)
+    joints, tau_max = motor_limits(path)
+    assert joints == JOINT_NAMES and tau_max.tobytes() == robot.tau_max.tobytes()
+    assert site_positions(path, TOE_SITES)["L_toe"].tolist() == [0.08, 0.0, -0.04]
+    assert RobotModel(path).tau_max.tobytes() == robot.tau_max.tobytes()
 
 
 def test_planning_does_not_import_mujoco():

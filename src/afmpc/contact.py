@@ -78,9 +78,9 @@ class FootGeometry:
 def foot_geometry(xml_path: str | None = None) -> FootGeometry:
     """The foot's toe and heel lengths read from the robot's MJCF sites (left foot; the right
     foot must match). ``xml_path`` None: the packaged model."""
-    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, mjcf_site_positions, robot_xml_path
+    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, robot_xml_path, site_positions
 
-    pos = mjcf_site_positions(xml_path or robot_xml_path(), FOOT_SITES + TOE_SITES + HEEL_SITES)
+    pos = site_positions(xml_path or robot_xml_path(), FOOT_SITES + TOE_SITES + HEEL_SITES)
     out = []
     for centre, toe, heel in zip(FOOT_SITES, TOE_SITES, HEEL_SITES, strict=True):
         c = pos[centre]

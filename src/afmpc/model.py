@@ -92,6 +92,33 @@ def mjcf_site_positions(xml_path: str | Path, names: tuple[str, ...]) -> dict[st
     return out
 
 
+def motor_limits(xml_path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
+    """:func:`mjcf_motors`, or MuJoCo's compiled model of a file the plain reader cannot take as
+    written (limits from default classes, included files): any file MuJoCo reads still works."""
+    try:
+        return mjcf_motors(xml_path)
+    except ValueError:
+        m = _compiled(xml_path)
+        joints = tuple(m.joint(int(m.actuator_trnid[a, 0])).name for a in range(m.nu))
+        return joints, np.array(m.actuator_forcerange[:, 1])
+
+
+def site_positions(xml_path: str | Path, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """:func:`mjcf_site_positions`, or MuJoCo's compiled model's when the plain reader cannot take
+    the file as written (see :func:`motor_limits`)."""
+    try:
+        return mjcf_site_positions(xml_path, names)
+    except ValueError:
+        m = _compiled(xml_path)
+        return {name: np.array(m.site(name).pos) for name in names}
+
+
+def _compiled(xml_path: str | Path) -> mujoco.MjModel:
+    import mujoco
+
+    return mujoco.MjModel.from_xml_path(str(xml_path))
+
+
 def rot_z(yaw: float) -> np.ndarray:
     """Rotation matrix about z by ``yaw`` [rad] (Pinocchio's; five times faster than building it)."""
     return pin.utils.rotate("z", float(yaw))
@@ -203,7 +230,7 @@ class RobotModel:
         self.trunk_inertia = np.array(pm.inertias[1].inertia)
         self.q_min = np.array(pm.lowerPositionLimit[7:])
         self.q_max = np.array(pm.upperPositionLimit[7:])
-        act_joint, self.tau_max = mjcf_motors(self.xml_path)
+        act_joint, self.tau_max = motor_limits(self.xml_path)
         if act_joint != JOINT_NAMES:
             raise ValueError(f"actuators must drive the joints in order {JOINT_NAMES}: {list(act_joint)}")
         self.gravity = np.array(pm.gravity.linear)
@@ -217,9 +244,7 @@ class RobotModel:
     @cached_property
     def mj_model(self) -> mujoco.MjModel:
         """MuJoCo's model of the file, loaded on first use (planning needs only Pinocchio's)."""
-        import mujoco
-
-        return mujoco.MjModel.from_xml_path(str(self.xml_path))
+        return _compiled(self.xml_path)
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
