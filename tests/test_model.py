@@ -27,6 +27,7 @@ import pinocchio as pin
 import pytest
 
 from afmpc.errors import IKError
+from afmpc.mjcf import mjcf_motors, mjcf_site_positions, motor_limits, site_positions
 from afmpc.model import (
     FOOT_SITES,
     HEEL_SITES,
@@ -36,12 +37,8 @@ from afmpc.model import (
     TRUNK_BODY,
     RobotModel,
     mj_to_pin,
-    mjcf_motors,
-    mjcf_site_positions,
-    motor_limits,
     pin_to_mj,
     rot_z,
-    site_positions,
 )
 
 N_CONFIGS = 20

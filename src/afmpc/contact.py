@@ -78,7 +78,8 @@ class FootGeometry:
 def foot_geometry(xml_path: str | None = None) -> FootGeometry:
     """The foot's toe and heel lengths read from the robot's MJCF sites (left foot; the right
     foot must match). ``xml_path`` None: the packaged model."""
-    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, robot_xml_path, site_positions
+    from afmpc.mjcf import site_positions
+    from afmpc.model import FOOT_SITES, HEEL_SITES, TOE_SITES, robot_xml_path
 
     pos = site_positions(xml_path or robot_xml_path(), FOOT_SITES + TOE_SITES + HEEL_SITES)
     out = []

@@ -15,7 +15,6 @@ Conventions used throughout afmpc:
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
@@ -26,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from afmpc.errors import IKError
+from afmpc.mjcf import compiled_model, motor_limits
 
 if TYPE_CHECKING:
     import mujoco
@@ -58,65 +58,6 @@ L_SELECT = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 def robot_xml_path() -> Path:
     """Path of the robot's MJCF file inside the installed package."""
     return Path(str(resources.files("afmpc") / "assets" / "biped.xml"))
-
-
-def mjcf_motors(xml_path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
-    """The joints the MJCF's actuators drive, in actuator order, and their torque limits (10,) [N m]
-    (the upper ends of their ``forcerange``), read from the file itself: planning needs them but
-    not MuJoCo, whose import (0.1-0.3 s) was a tenth of a cold ``afmpc plan``. Every actuator
-    must be a ``<motor>`` naming its joint and forcerange (the packaged robot's are);
-    ``tests/test_model.py`` checks the values against MuJoCo's compiled model."""
-    joints, limits = [], []
-    for actuator in ElementTree.parse(xml_path).getroot().iterfind("actuator/*"):
-        a = actuator.attrib
-        if actuator.tag != "motor" or "joint" not in a or "forcerange" not in a:
-            raise ValueError(f"{xml_path}: every actuator must be a <motor> with a joint and a forcerange")
-        joints.append(a["joint"])
-        limits.append(float(a["forcerange"].split()[1]))
-    return tuple(joints), np.array(limits)
-
-
-def mjcf_site_positions(xml_path: str | Path, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Each named site's ``pos`` (3,) [m] in its body's frame, read from the MJCF file itself (see
-    :func:`mjcf_motors`); the sites must give it explicitly."""
-    out = {}
-    for site in ElementTree.parse(xml_path).getroot().iter("site"):
-        name = site.attrib.get("name")
-        if name in names:
-            if "pos" not in site.attrib:
-                raise ValueError(f"{xml_path}: site {name} must give its pos")
-            out[name] = np.array([float(x) for x in site.attrib["pos"].split()])
-    missing = [n for n in names if n not in out]
-    if missing:
-        raise ValueError(f"{xml_path}: no site named {missing}")
-    return out
-
-
-def motor_limits(xml_path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
-    """:func:`mjcf_motors`, or MuJoCo's compiled model of a file the plain reader cannot take as
-    written (limits from default classes, included files): any file MuJoCo reads still works."""
-    try:
-        return mjcf_motors(xml_path)
-    except ValueError:
-        m = _compiled(xml_path)
-        joints = tuple(m.joint(int(m.actuator_trnid[a, 0])).name for a in range(m.nu))
-        return joints, np.array(m.actuator_forcerange[:, 1])
-
-
-def site_positions(xml_path: str | Path, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """:func:`mjcf_site_positions`, or MuJoCo's compiled model's when the plain reader cannot take
-    the file as written (see :func:`motor_limits`)."""
-    try:
-        return mjcf_site_positions(xml_path, names)
-    except ValueError:
-        m = _compiled(xml_path)
-        return {name: np.array(m.site(name).pos) for name in names}
-
-
-def _compiled(xml_path: str | Path) -> mujoco.MjModel:
-    import mujoco
-
-    return mujoco.MjModel.from_xml_path(str(xml_path))
 
 
 def rot_z(yaw: float) -> np.ndarray:
@@ -244,7 +185,7 @@ class RobotModel:
     @cached_property
     def mj_model(self) -> mujoco.MjModel:
         """MuJoCo's model of the file, loaded on first use (planning needs only Pinocchio's)."""
-        return _compiled(self.xml_path)
+        return compiled_model(self.xml_path)
 
     # ------------------------------------------------------------------ configurations
     def nominal_q(self) -> np.ndarray:
