@@ -131,3 +131,20 @@ def test_step_to_walks_a_slow_gap_in_two_half_steps():
     assert np.allclose([sel.periods_s[j - 1] for j in beside], 0.3, atol=0.02)
     fast = TrajOptOptions(speed_mps=1.5)
     assert stepping_stones(select_footsteps(course(equal_gaps(0.22)), fast, H)) == [1, 2, 3, 4, 5]
+
+
+def test_no_single_support_longer_than_the_longest_period():
+    """A 0.3 m gap at 0.4 m/s takes 0.75 s, longer than one single support may last
+    (MAX_STEP_PERIOD_S: a line foot's sideways divergence): with step_to it is walked in two steps
+    of half that; without, the course is refused, naming the first stone out of reach."""
+    from afmpc.contact import MAX_STEP_PERIOD_S
+
+    terrain = course(equal_gaps(0.3))
+    o = TrajOptOptions(speed_mps=0.4)
+    sel = select_footsteps(terrain, o, H)
+    assert stepping_stones(sel) == [1, 2, 2, 3, 3, 4, 4, 5, 5]
+    tol = 1.0 + o.speed_tolerance
+    assert np.all(sel.periods_s <= MAX_STEP_PERIOD_S + 1e-12)
+    assert np.all(np.asarray(sel.layout.knots) * DT_MAX_S <= tol * MAX_STEP_PERIOD_S + 1e-9)
+    with pytest.raises(InfeasiblePlanError, match=r"^stone 2: 0\.300 m from stone 1, longer than any step"):
+        select_footsteps(terrain, TrajOptOptions(speed_mps=0.4, step_to=False), H)

@@ -293,8 +293,9 @@ def test_speed_is_reached_before_the_stones(plan):
 
 
 def test_slow_walk_over_wide_gaps_takes_longer_steps():
-    """0.5 m/s over 0.3 m gaps, one step a stone: 0.6 s steps, beyond 5 x DT_MAX_S, with more
-    knots and one dt each."""
+    """0.5 m/s over 0.3 m gaps, one step a stone: 0.6 s at the command, and a single support
+    lasts at most MAX_STEP_PERIOD_S (0.5 s), still beyond 5 x DT_MAX_S, with more knots and one
+    dt each."""
     p = plan_trajectory(equal_gap_course(0.3), TrajOptOptions(speed_mps=0.5, step_to=False))
     assert p.report.success and p.report.max_violation < 1e-6
     assert_one_dt_per_step_in_bounds(p)

@@ -27,9 +27,20 @@ KNOTS_PER_STEP = 5
 #: Bounds of a step's MPC sampling time (eq. 6h) [s].
 DT_MIN_S = 0.02
 DT_MAX_S = 0.05
-#: Longest single-support step period the planner and the policy modes use [s] (16 knots of
-#: DT_MAX_S): at 0.5 m/s the generator's longest gap (0.30 m) takes 0.6 s, a skipped stone more.
-MAX_STEP_PERIOD_S = 0.8
+#: Longest single-support step period the planner uses [s] (10 knots of DT_MAX_S). A line foot
+#: has no roll moment, so in single support a sideways error of the divergent component grows as
+#: exp(omega T) (omega = sqrt(g / h) = 4.2 1/s) and only the next foothold, within the leg's
+#: sideways reach, can take it back: over 0.5 s it grows 8-fold, over 0.8 s 29-fold. A gap that
+#: takes longer is walked in two steps (``TrajOptOptions.step_to``), each at most this long. At
+#: 0.5 m/s 0.8 s let single supports up to 0.42 s through (where the step-to split began), and 5
+#: of the 9 failures on decision seeds 9700-9799 were sideways falls (peak sideways speed 0.9-1.5
+#: m/s), a foot at the leg's sideways reach after a long single support (seed 9738: 0.41 s, the
+#: DCM 0.38 m out of a stance foot it started 5 cm from). Decision seeds 9700-9799 at 0.5 m/s:
+#: 0.8 s 91/100, 0.6 s 96, 0.5 s 95, 0.4 s 94 (its six failures all touchdowns off a top, no
+#: fall); check seeds 9800-9899: 0.8 s 93, 0.5 s 96. 0.5 s was tried first, 0.4 and 0.6 measured
+#: to see the plateau. Faster than 0.5 m/s no generated layout changes (seeds 7000-7099 and
+#: 9700-9799 at 1.0, 1.5 and 2.0 m/s).
+MAX_STEP_PERIOD_S = 0.5
 #: Nearest a landing foot comes to the body's centre line, on its own side [m]: the feet must not
 #: cross under the body (the tracker's foothold correction and the step QP both keep it).
 MIN_STEP_WIDTH_M = 0.04

@@ -41,7 +41,10 @@ class MpcConfig:
 
     Attributes:
         horizon: number of prediction steps k (10 = one two-step gait cycle).
-        q_weights: diagonal of Q_i on the 12 physical states (gravity state unweighted).
+        q_weights: diagonal of Q_i on the 12 physical states (gravity state unweighted). The
+            sideways position's 600 at 150 (a line foot cannot push the body sideways in single
+            support): 91 of 100 at 0.5 m/s, the same count (decision seeds 9700-9799, single
+            supports up to 0.8 s then); not kept.
         r_weight: diagonal of R_i on every input (N^-2, (N m)^-2).
         limits: contact limits of a stance foot.
         srb: the single rigid body the MPC predicts with.

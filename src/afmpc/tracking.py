@@ -69,7 +69,21 @@ def _clip(x: float, limit: float) -> float:
 
 
 class PlanReference(Reference):
-    """A :class:`afmpc.reference.Reference` that reads an optimized :class:`Plan`."""
+    """A :class:`afmpc.reference.Reference` that reads an optimized :class:`Plan`.
+
+    Sideways the reference is the plan's CoM path, which the MPC and the WBC pull the body back to
+    in every double support while the step QP moves the feet (up to 0.22 m from the body) to
+    catch the sideways divergent component. At 0.5 m/s the failures of decision seeds 9660-9699
+    had peak sideways speeds of 0.7-1.05 m/s in 6 of 8 falls, the crossings 0.37-0.65 m/s.
+    Measured and not kept (0.5 m/s, decision seeds 9700-9799, single supports up to 0.8 s then;
+    91 of 100 crossed by that base):
+    the sideways reference moved by the mean offset of the feet's last touchdowns from their
+    planned footholds, so the body sways about where the feet are: 88 of 100 (4 won, 7 lost).
+    And in a held lift-off (:class:`afmpc.step_events.LiftoffHold`) the plan's clock at real
+    time rather than stretched over the hold and the step after it (the stretch slows the
+    reference, the MPC brakes the body and the hold lasts longer: seed 9691 held 0.45 s while the
+    speed fell from 0.70 to 0.14 m/s): 91 of 100, the same count (2 won, 2 lost).
+    """
 
     def __init__(self, plan: Plan, config: TrackingConfig | None = None) -> None:
         self.plan = plan

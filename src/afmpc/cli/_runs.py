@@ -19,7 +19,7 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
     """The footstep selection's choices a command exposes (optimized mode)."""
     p.add_argument("--step-to", action=argparse.BooleanOptionalAction, default=True,
                    help="let the planner put both feet on a stepping stone, the second beside the "
-                        "first, where a gap would take a step longer than about 0.42 s at the speed "
+                        "first, where a gap would take a step longer than about 0.34 s at the speed "
                         "(two steps of half its period); --no-step-to: one step a stone "
                         "(default: step-to)")
 

@@ -38,6 +38,7 @@ def step_violation(
     length_m: float,
     period_s: float,
     free: bool,
+    halves: bool = False,
 ) -> str | None:
     """Why a step from the foothold on stone ``i`` to the one on stone ``j`` (indices into
     ``terrain.stones``) is infeasible, or None; ``length_m`` is its length along x, ``period_s`` its
@@ -51,7 +52,8 @@ def step_violation(
     (1 + tol) max_step_period_s], tol = ``speed_tolerance`` (the speed may deviate from the
     profile). A platform foothold is free (anywhere on the platform), so a step off the start
     platform's usable front edge or onto the goal's usable rear edge (any free foothold) only needs
-    the reach.
+    the reach. ``halves``: the step is walked as a step-to (``TrajOptOptions.step_to``), two single
+    supports of half its period, so the period rule holds for each half.
     """
     o = options
     a, b = terrain.stones[i], terrain.stones[j]
@@ -71,6 +73,8 @@ def step_violation(
         return f"{length_m:.3f} m from {where}, more than the longest step {o.max_step_m:.3f} m (max_step_m)"
     v = length_m / period_s
     t_lo, t_hi = o.step_period_range_s
+    if halves:  # each half takes half the period: the same bounds on the whole step's are twice as long
+        t_lo, t_hi = 2.0 * t_lo, 2.0 * t_hi
     lo = (1.0 - o.speed_tolerance) * v * t_lo
     hi = min((1.0 + o.speed_tolerance) * v * t_hi, o.max_step_m)
     if lo <= length_m <= hi:
@@ -79,4 +83,5 @@ def step_violation(
     return (
         f"{length_m:.3f} m from stone {i}, {why} than any step ({limit:.3f} m) at {v:.3g} m/s "
         f"with dt in [{DT_MIN_S:g}, {DT_MAX_S:g}] s and periods up to {o.max_step_period_s:g} s"
+        + (" (in two steps)" if halves else "")
     )

@@ -13,7 +13,8 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   keeps every step's period nearest the middle of its allowed range (sum of log(T / T_mid)^2).
   With ``TrajOptOptions.step_to`` a step between two stepping stones may instead be two steps of
   half its period: one onto the stone halfway through the body's passage, one beside it (both
-  feet on the stone), chosen where their two period terms sum lower (steps over about 0.42 s).
+  feet on the stone), chosen where their two period terms sum lower (steps over about 0.34 s) or
+  where the step is too slow for one single support (the period rule holds for each half).
 * Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least
   ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run = 5
   ``DT_MAX_S``, the paper's longest step (0.25 s: the count of the former 0.25 m run-up steps at
@@ -21,7 +22,13 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   single support with a lateral fall the robot did not follow: on seeds 6000-6009 at 0.5 m/s all
   10 fell on the start platform at 0.9 s; with 0.25 s steps seed 6000 walked the platform.
 * Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
-  stays in [DT_MIN_S, DT_MAX_S] with one dt per step.
+  stays in [DT_MIN_S, DT_MAX_S] with one dt per step. That leaves a step little room to grow
+  (its dt is near DT_MAX_S), and at 0.5 m/s the plans cross the stones at 0.54-0.58 m/s (seeds
+  9800-9807) and the robot at 0.64. Measured and not kept: knots for 1.25 times the estimated
+  period (``speed_tolerance`` of room to lengthen): the plans cross at 0.48-0.53 m/s and the
+  robot at 0.58 m/s, but only 74 of 100 courses were crossed, against 91 (0.5 m/s, decision
+  seeds 9700-9799, single supports up to 0.8 s; 11 of the 26 failures with the trunk too low).
+  The slower gait is the harder one for this controller.
 """
 
 from __future__ import annotations
@@ -164,26 +171,27 @@ def _select_stones(
     twice = np.zeros(len(nodes), dtype=bool)  # the path reaches the node in two steps
     best[0] = 0.0
 
-    def violation(i: int, j: int) -> str | None:
+    def violation(i: int, j: int, halves: bool = False) -> str | None:
         a, b = nodes[i], nodes[j]
         free = a.free or b.free
-        return step_violation(o, terrain, a.stone, b.stone, b.x - a.x, times[j] - times[i], free)
+        return step_violation(o, terrain, a.stone, b.stone, b.x - a.x, times[j] - times[i], free, halves)
 
     for j in range(1, len(nodes)):
         for i in range(j):
-            if not np.isfinite(best[i]) or nodes[j].x <= nodes[i].x or violation(i, j) is not None:
+            if not np.isfinite(best[i]) or nodes[j].x <= nodes[i].x:
                 continue
             period = times[j] - times[i]
             fixed = not (nodes[i].free or nodes[j].free)  # else the NLP chooses the period
             skipped = nodes[j].stone - nodes[i].stone - 1
-            cost = best[i] + _SKIP_COST * skipped + (math.log(period / t_mid) ** 2 if fixed else 0.0)
-            if cost < best[j]:
-                best[j], prev[j], twice[j] = cost, i, False
-            # step-to: a step onto the stone and one beside it, half the period each. The step's
-            # feasibility test above holds for its halves too (that rule scales with the period),
-            # except for the shortest period, which halving may cross.
+            if violation(i, j) is None:
+                cost = best[i] + _SKIP_COST * skipped + (math.log(period / t_mid) ** 2 if fixed else 0.0)
+                if cost < best[j]:
+                    best[j], prev[j], twice[j] = cost, i, False
+            # step-to: a step onto the stone and one beside it, half the period each, so the
+            # period rule holds for each half (a gap too slow for one single support may be
+            # walked in two); halving must not cross the shortest period.
             half = 0.5 * period
-            if fixed and o.step_to and t_lo <= half:
+            if fixed and o.step_to and t_lo <= half and violation(i, j, halves=True) is None:
                 cost = best[i] + _SKIP_COST * skipped + 2.0 * math.log(half / t_mid) ** 2
                 if cost < best[j]:
                     best[j], prev[j], twice[j] = cost, i, True
@@ -191,7 +199,7 @@ def _select_stones(
         # name the first stone past the farthest reachable foothold, and why it is out of reach
         r = max(k for k in range(len(nodes)) if np.isfinite(best[k]))
         j = next(k for k in range(r, len(nodes)) if nodes[k].stone > nodes[r].stone)
-        raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j)}")
+        raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j, halves=o.step_to)}")
     path, j = [], prev[-1]
     while j > 0:
         path.append((nodes[j].stone, nodes[j].x, bool(twice[j])))

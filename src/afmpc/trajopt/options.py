@@ -105,7 +105,8 @@ class TrajOptOptions:
     """Feasibility rule: a step between stones is coverable if its period at the profile's speed is
     within (1 -+ tol) of [5 DT_MIN_S, max_step_period_s]."""
     max_step_period_s: float = MAX_STEP_PERIOD_S
-    """Longest single-support step period [s] (a step of period T has ceil(T / DT_MAX_S) knots)."""
+    """Longest single-support step period [s] (a step of period T has ceil(T / DT_MAX_S) knots):
+    :data:`afmpc.contact.MAX_STEP_PERIOD_S`, where a line foot's sideways divergence sets it."""
     max_step_m: float = MAX_STEP_LENGTH_M
     """Feasibility check: longest foothold-to-foothold distance (leg reach)."""
     max_step_height_m: float = 0.10
@@ -114,11 +115,12 @@ class TrajOptOptions:
     """The selection may put both feet on a stepping stone, the second beside the first (a
     "step-to" gait: the stones are 0.6 m wide), so that a gap the speed takes long to cross is
     walked in two steps of half its period; it does where the sum of their period terms is the
-    smaller (:mod:`afmpc.trajopt.footsteps`): steps longer than about 0.42 s between stepping
-    stones (2 log(T / 2 T_mid)^2 < log(T / T_mid)^2 for T > T_mid 2^(2 - sqrt 2) = 0.42 s,
-    T_mid = 0.28 s). It only splits a step the selection already allows as one, and it starts
-    from the second stone (the step off the platform is free). The beside step's foothold is the
-    stone's, so eq. 6g holds there sideways only.
+    smaller (:mod:`afmpc.trajopt.footsteps`): steps longer than about 0.34 s between stepping
+    stones (2 log(T / 2 T_mid)^2 < log(T / T_mid)^2 for T > T_mid 2^(2 - sqrt 2) = 0.34 s,
+    T_mid = sqrt(0.1 s x 0.5 s) = 0.22 s), and every step too slow for one single support
+    (``max_step_period_s``): the period rule then holds for each half. It starts from the second
+    stone (the step off the platform is free). The beside step's foothold is the stone's, so eq.
+    6g holds there sideways only. (With single supports up to 0.8 s the split began at 0.42 s.)
     At 0.5 m/s the single supports over the stones shrink from 0.35-0.4 s to 0.25-0.3 s, and
     with them the growth of a sideways DCM error, exp(omega T), from about 5x to 3x. Optimized
     mode, 0.5 m/s, off/on: seeds 9460-9474 5/15 -> 7/15, 9475-9494 9/20 -> 14/20 (the falls that
