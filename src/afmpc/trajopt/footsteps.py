@@ -28,7 +28,10 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   period (``speed_tolerance`` of room to lengthen): the plans cross at 0.48-0.53 m/s and the
   robot at 0.58 m/s, but only 74 of 100 courses were crossed, against 91 (0.5 m/s, decision
   seeds 9700-9799, single supports up to 0.8 s; 11 of the 26 failures with the trunk too low).
-  The slower gait is the harder one for this controller.
+  With single supports at most 0.5 s (the room capped there) it crossed 95 of those 100, the
+  same count (won 4, lost 4), the robot at 0.60 m/s instead of 0.63: the collapse was the longer
+  single supports'. Not kept yet: it changes every layout at every speed (run-up steps of
+  0.2-0.25 s get a sixth knot), so it needs the check at all four speeds first.
 """
 
 from __future__ import annotations
