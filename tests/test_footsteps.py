@@ -148,3 +148,23 @@ def test_no_single_support_longer_than_the_longest_period():
     assert np.all(np.asarray(sel.layout.knots) * DT_MAX_S <= tol * MAX_STEP_PERIOD_S + 1e-9)
     with pytest.raises(InfeasiblePlanError, match=r"^stone 2: 0\.300 m from stone 1, longer than any step"):
         select_footsteps(terrain, TrajOptOptions(speed_mps=0.4, step_to=False), H)
+
+
+
+def test_the_refusal_names_the_limit_of_the_steps_it_would_take():
+    """step_violation's two-step form doubles the period bounds (each half is one single support);
+    the selection reports it only for a step too slow for one single support."""
+    from afmpc.trajopt.feasibility import step_violation
+
+    terrain = course(equal_gaps(0.3))
+    o = TrajOptOptions(speed_mps=0.4)
+    one = step_violation(o, terrain, 1, 2, 0.3, 0.75, False)
+    two = step_violation(o, terrain, 1, 2, 0.3, 0.75, False, halves=True)
+    assert one is not None and "longer than any step (0.250 m)" in one
+    assert two is None
+    # too long even in two steps: the message gives the two-step limit
+    msg = step_violation(TrajOptOptions(speed_mps=0.3), terrain, 1, 2, 0.45, 1.5, False, halves=True)
+    assert msg is not None and "longer than any step (0.375 m)" in msg and msg.endswith("(in two steps)")
+    # too short: the one-step limit is the one that matters
+    short = step_violation(TrajOptOptions(speed_mps=2.0), terrain, 1, 2, 0.1, 0.05, False)
+    assert short is not None and "shorter" in short and "(in two steps)" not in short

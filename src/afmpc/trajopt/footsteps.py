@@ -202,7 +202,9 @@ def _select_stones(
         # name the first stone past the farthest reachable foothold, and why it is out of reach
         r = max(k for k in range(len(nodes)) if np.isfinite(best[k]))
         j = next(k for k in range(r, len(nodes)) if nodes[k].stone > nodes[r].stone)
-        raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j, halves=o.step_to)}")
+        # a step too slow for one single support fails as a step-to: say why in two steps
+        slow = times[j] - times[r] > (1.0 + o.speed_tolerance) * t_hi
+        raise InfeasiblePlanError(f"stone {nodes[j].stone}: {violation(r, j, halves=o.step_to and slow)}")
     path, j = [], prev[-1]
     while j > 0:
         path.append((nodes[j].stone, nodes[j].x, bool(twice[j])))
