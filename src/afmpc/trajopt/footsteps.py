@@ -30,8 +30,9 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   seeds 9700-9799, single supports up to 0.8 s; 11 of the 26 failures with the trunk too low).
   With single supports at most 0.5 s (the room capped there) it crossed 95 of those 100, the
   same count (won 4, lost 4), the robot at 0.60 m/s instead of 0.63: the collapse was the longer
-  single supports'. Not kept yet: it changes every layout at every speed (run-up steps of
-  0.2-0.25 s get a sixth knot), so it needs the check at all four speeds first.
+  single supports'. It changes every layout at every speed (run-up steps of 0.2-0.25 s get a
+  sixth knot); on the same seeds at 1.0 / 1.5 / 2.0 m/s it crossed 90 / 98 / 89 against 100 /
+  96 / 85 (1.0 m/s: 10 lost, none won, 4 with the trunk too low), so it was not kept.
 """
 
 from __future__ import annotations
