@@ -8,11 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, knots_for_period
+from afmpc.contact import DT_MAX_S, DT_MIN_S, KNOTS_PER_STEP, MAX_STEP_PERIOD_S, knots_for_period
 from afmpc.dynamics import GRAVITY
 from afmpc.errors import InfeasiblePlanError
 from afmpc.terrain import Stone, Terrain
 from afmpc.trajopt import TrajOptOptions, select_footsteps, speed_profile
+from afmpc.trajopt.feasibility import step_violation
 
 H = 0.55  # a CoM height [m]; the selection takes it as an argument
 
@@ -137,8 +138,6 @@ def test_no_single_support_longer_than_the_longest_period():
     """A 0.3 m gap at 0.4 m/s takes 0.75 s, longer than one single support may last
     (MAX_STEP_PERIOD_S: a line foot's sideways divergence): with step_to it is walked in two steps
     of half that; without, the course is refused, naming the first stone out of reach."""
-    from afmpc.contact import MAX_STEP_PERIOD_S
-
     terrain = course(equal_gaps(0.3))
     o = TrajOptOptions(speed_mps=0.4)
     sel = select_footsteps(terrain, o, H)
@@ -154,8 +153,6 @@ def test_no_single_support_longer_than_the_longest_period():
 def test_the_refusal_names_the_limit_of_the_steps_it_would_take():
     """step_violation's two-step form doubles the period bounds (each half is one single support);
     the selection reports it only for a step too slow for one single support."""
-    from afmpc.trajopt.feasibility import step_violation
-
     terrain = course(equal_gaps(0.3))
     o = TrajOptOptions(speed_mps=0.4)
     one = step_violation(o, terrain, 1, 2, 0.3, 0.75, False)

@@ -251,9 +251,9 @@ class Plan:
 
     @cached_property
     def _knot_times(self) -> list[float]:
-        """The knot times as Python floats: bisect on them is np.searchsorted's answer for one time
-        at a tenth of its cost."""
-        return self.t.tolist()
+        """The knot times as Python floats, the spline's knots without their repeated ends: bisect
+        on them is np.searchsorted's answer for one time at a tenth of its cost."""
+        return self._spline_knots[0][1:-1]
 
     @cached_property
     def _spline_knots(self) -> tuple[list[float], np.ndarray]:

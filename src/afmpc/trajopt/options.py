@@ -92,10 +92,12 @@ class TrajOptOptions:
     foot_margin_m: float = 0.01
     """A platform foothold keeps the whole line foot this far inside the platform edges; every
     foothold keeps this lateral margin to the stone's side edges. Three of the seven failures at
-    0.5 m/s on seeds 9570-9599 are a calf on the goal platform's rear edge, the first foothold on
-    it planned at its rearmost. 0.03 / 0.05 (2026-12-22, seeds 9570-9599, of 30): 0.5 m/s 23 ->
-    25 / 25, 1.0 m/s 29 -> 29 / 30, 2.0 m/s 27 -> 25 / 24 (79 -> 79 / 79): the longer step onto
-    the platform costs at 2.0 m/s what it gains at 0.5; not kept."""
+    0.5 m/s on seeds 9570-9599 end with a calf on the goal platform's rear edge, the first
+    foothold on it planned at its rearmost; their logs show sideways falls ending there (seed
+    9577: the landing foot 0.24 m out to the side), so a margin treats the last symptom.
+    0.03 / 0.05 (2026-12-22, seeds 9570-9599, of 30): 0.5 m/s 23 -> 25 / 25, 1.0 m/s 29 -> 29 /
+    30, 2.0 m/s 27 -> 25 / 24 (79 -> 79 / 79): the longer step onto the platform costs at 2.0 m/s
+    what it gains at 0.5; not kept."""
     joint_margin_rad: float = 1e-3
     """The plan keeps q this far inside q_min/q_max, so IPOPT's bound relaxation (1e-8) never puts
     a joint a hair outside its range for the controllers' IK checks."""
