@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from afmpc import provenance
+from afmpc import provenance, settings
 from afmpc.engines import WORKER_ENV, Engine, LocalPool, SweepError  # noqa: F401  (re-exported)
 from afmpc.episode import run_walk
 from afmpc.errors import AfmpcError, ConfigError, InfeasiblePlanError, SolverError
@@ -98,6 +98,8 @@ class CourseTask:
             mode).
         platform_m: start platform length of a generated course [m] (the run-up is about
             platform_m - 0.2); None: the generator's default (``CourseParams.start_length_m``).
+        settings: (name, value) pairs set on the run's options by :mod:`afmpc.settings`
+            (``("swing.kd_foot", "0,1,1")``, ``("plan.w_speed", "20")``), in order.
     """
 
     mode: str
@@ -113,6 +115,7 @@ class CourseTask:
     platform_m: float | None = None
     step_qp: bool = True
     step_to: bool = True
+    settings: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -125,6 +128,8 @@ class CourseTask:
             raise ConfigError(f"a task needs n_stones >= 0, got {self.n_stones}")
         if self.mpc_inertia is not None:  # a list from JSON must hash and compare like the tuple
             object.__setattr__(self, "mpc_inertia", tuple(float(v) for v in self.mpc_inertia))
+        object.__setattr__(self, "settings", tuple((str(k), str(v)) for k, v in self.settings))
+        settings.split_settings(self.settings)  # refuses a field that has its own option now
 
     @property
     def key(self) -> str:
@@ -223,17 +228,21 @@ def plan_options(task: CourseTask):
     """The planner's options of an optimized-mode task (:class:`afmpc.trajopt.TrajOptOptions`)."""
     from afmpc.trajopt import TrajOptOptions  # CasADi: only when planning
 
-    return TrajOptOptions(speed_mps=task.speed_mps, step_to=task.step_to)
+    options = TrajOptOptions(speed_mps=task.speed_mps, step_to=task.step_to)
+    return settings.apply_settings(options, settings.split_settings(task.settings)["plan"], "plan.")
 
 
 def walk_options(task: CourseTask) -> WalkOptions:
     """The walking options of a task."""
-    return WalkOptions(
-        mode=task.mode,
-        speed_mps=task.speed_mps,
-        duration_s=task.duration_s,
-        fixed_dt_s=task.fixed_dt_s,
-        controller=controller_config(task.controller, task.mpc_inertia, task.step_qp),
+    return settings.apply_walk_settings(
+        WalkOptions(
+            mode=task.mode,
+            speed_mps=task.speed_mps,
+            duration_s=task.duration_s,
+            fixed_dt_s=task.fixed_dt_s,
+            controller=controller_config(task.controller, task.mpc_inertia, task.step_qp),
+        ),
+        task.settings,
     )
 
 
@@ -250,6 +259,7 @@ def _base_record(task: CourseTask) -> dict[str, Any]:
         "controller": task.controller,
         "step_qp": task.step_qp,
         "step_to": task.step_to,
+        "settings": [list(kv) for kv in task.settings],
         "git_revision": provenance.git_revision(),
     }
 

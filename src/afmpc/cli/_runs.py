@@ -24,6 +24,35 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "(default: step-to)")
 
 
+def add_settings_option(p: argparse.ArgumentParser, planner_only: bool = False) -> None:
+    """``--set NAME=VALUE`` (repeatable): any field of the options by name (:mod:`afmpc.settings`)."""
+    if planner_only:
+        text = ("set a field of the planner's options by name, e.g. --set plan.w_speed=20 or "
+                "--set plan.limits.mu=0.4 (repeatable; the names of afmpc.trajopt.TrajOptOptions)")
+    else:
+        text = ("set any field of the controller's, the run's or the planner's options by name "
+                "(repeatable, applied in order): GROUP.FIELD=VALUE for the controller "
+                "(afmpc.controller_config.ControllerConfig: mpc, wbc, swing, step_qp, step_timing, "
+                "liftoff_hold, ...; e.g. --set swing.kd_foot=0,1,1 --set mpc.horizon=12), limits.FIELD "
+                "for the contact limits the MPC and the WBC share (--set limits.mu=0.4), walk.FIELD "
+                "for the run (afmpc.factory.WalkOptions, e.g. walk.swing_samples=5), plan.FIELD for "
+                "the planner (afmpc.trajopt.TrajOptOptions, e.g. plan.w_speed=20). Numbers, "
+                "true/false, none, or comma-separated numbers for a tuple; an unknown name or a value "
+                "out of range is refused with the reason. The settings are written to the run's "
+                "records")
+    p.add_argument("--set", dest="settings", action="append", type=_setting, default=[],
+                   metavar="NAME=VALUE", help=text)
+
+
+def _setting(text: str):
+    from afmpc.settings import parse_setting
+
+    try:
+        return parse_setting(text)
+    except AfmpcError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_controller_options(p: argparse.ArgumentParser, default: str = "mpc+wbc") -> None:
     p.add_argument("--controller", choices=CONTROLLERS, default=default,
                    help=f"'mpc+wbc': MPC forces mapped to torques by the whole-body QP (the paper's); "

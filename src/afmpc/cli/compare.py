@@ -7,7 +7,13 @@ import os
 from pathlib import Path
 
 from afmpc.cli._common import bounded_float, bounded_int, choice, comma_list
-from afmpc.cli._runs import add_controller_options, add_planner_options, out_dir, write_json
+from afmpc.cli._runs import (
+    add_controller_options,
+    add_planner_options,
+    add_settings_option,
+    out_dir,
+    write_json,
+)
 from afmpc.terrain import MIN_START_LENGTH_M
 from afmpc.types import ENGINES, MODES
 
@@ -79,6 +85,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="MPC sampling time of the fixed mode in s: a gait cycle is 10 dt (default: 0.03)")
     add_controller_options(p)
     add_planner_options(p)
+    add_settings_option(p)
     p.add_argument("--workers", type=bounded_int(1, 256, "--workers"), default=None, metavar="W",
                    help=f"worker processes running courses in parallel, or the CPUs of the local Ray "
                         f"instance with --engine ray (default: the number of CPUs, here {os.cpu_count()})")
@@ -115,8 +122,9 @@ def run(args: argparse.Namespace) -> int:
         args.courses, args.seed, args.stones_min, args.stones_max, args.modes,
         speeds=speeds, platform_range_m=args.platform, duration_s=args.duration,
         fixed_dt_s=args.fixed_dt, controller=args.controller, mpc_inertia=args.mpc_inertia,
-        step_qp=args.step_qp, step_to=args.step_to,
+        step_qp=args.step_qp, step_to=args.step_to, settings=tuple(args.settings),
     )
+    _check_settings(tasks)
     records = run_sweep(tasks, workers, out / "results.jsonl", engine=engine)
     platform = ""
     if args.platform is not None:
@@ -124,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
     steps = ""
     if "optimized" in args.modes:  # the option only acts on the optimized mode
         steps = ", optimized steps by the " + ("step QP" if args.step_qp else "rules (--no-step-qp)")
+    settings = "".join(f", {name}={value}" for name, value in args.settings)
     text, by_speed = "", {}
     for v in speeds:
         at_v = [r for r in records if r["speed_cmd_mps"] == v]
@@ -131,11 +140,12 @@ def run(args: argparse.Namespace) -> int:
         by_speed[f"{v:g}"] = summary
         text += (f"{args.courses} random courses (seeds {args.seed}..{args.seed + args.courses - 1}, "
                  f"{args.stones_min}-{args.stones_max} stones{platform}) at {v:g} m/s, {args.controller}"
-                 f"{steps}"
+                 f"{steps}{settings}"
                  f"\n\n{markdown_table(summary)}\n")
     (out / "comparison.md").write_text(text, encoding="utf-8")
     report = {
         "courses": args.courses, "seed": args.seed, "platform_m": args.platform, "step_qp": args.step_qp,
+        "settings": [list(kv) for kv in args.settings],
     }
     if args.speeds is None:
         report.update(speed_mps=args.speed, modes=by_speed[f"{args.speed:g}"])
@@ -154,6 +164,18 @@ def run(args: argparse.Namespace) -> int:
     print(text, end="")
     print(f"wrote {out}/{', '.join(wrote)}")
     return 0
+
+
+def _check_settings(tasks) -> None:
+    """Apply the --set settings to the first task of each mode now, so a wrong name stops the
+    sweep before it starts rather than failing every run."""
+    from afmpc.sweep import plan_options, walk_options
+
+    for mode in {t.mode for t in tasks}:
+        task = next(t for t in tasks if t.mode == mode)
+        walk_options(task)
+        if mode == "optimized":
+            plan_options(task)
 
 
 def _report_failures(records: list[dict]) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from afmpc.cli._common import bounded_float, bounded_int
-from afmpc.cli._runs import add_planner_options
+from afmpc.cli._runs import add_planner_options, add_settings_option
 
 DEFAULT_OUTPUT = "plan.npz"
 
@@ -39,6 +39,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--max-iter", type=bounded_int(1, 10000, "--max-iter"), default=500,
                    metavar="N", help="IPOPT iteration limit (default: 500)")
     add_planner_options(p)
+    add_settings_option(p, planner_only=True)
     p.add_argument("-o", "--output", type=Path, default=Path(DEFAULT_OUTPUT), metavar="PLAN.npz",
                    help=f"where to write the plan (default: {DEFAULT_OUTPUT})")
     p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
@@ -50,7 +51,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     # imported here so that 'afmpc --help' does not load CasADi
     from afmpc.contact import ContactLimits
+    from afmpc.errors import ConfigError
     from afmpc.plan import PlanFileError, plot_plan
+    from afmpc.settings import apply_settings, split_settings
     from afmpc.terrain import Terrain
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
 
@@ -63,7 +66,11 @@ def run(args: argparse.Namespace) -> int:
         max_iter=args.max_iter,
         step_to=args.step_to,
     )
-    plan = plan_trajectory(terrain, options)
+    groups = split_settings(args.settings)
+    if groups["controller"] or groups["walk"]:
+        name = (groups["controller"] or groups["walk"])[0][0]
+        raise ConfigError(f"setting '{name}': afmpc plan takes the planner's settings only (plan.FIELD)")
+    plan = plan_trajectory(terrain, apply_settings(options, groups["plan"], "plan."))
     try:
         plan.save(args.output)
     except OSError as exc:

@@ -9,6 +9,7 @@ from afmpc.cli._common import bounded_float, bounded_int
 from afmpc.cli._runs import (
     add_controller_options,
     add_planner_options,
+    add_settings_option,
     controller_config,
     out_dir,
     write_json,
@@ -53,6 +54,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="optimized mode: track this plan (from 'afmpc plan') instead of solving one")
     add_controller_options(p)
     add_planner_options(p)
+    add_settings_option(p)
     p.add_argument("--video", action="store_true", help="also render walk.mp4 (tracking camera, 30 fps)")
     add_watch_options(p, live=True)
     p.add_argument("-o", "--output", type=Path, default=Path("out/walk"), metavar="DIR",
@@ -67,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from afmpc.episode import WalkOptions, run_walk
+    from afmpc.settings import apply_walk_settings
     from afmpc.terrain import Terrain, default_course, generate_course
 
     check_watch_options(args)
@@ -80,9 +83,12 @@ def run(args: argparse.Namespace) -> int:
         terrain, label = default_course(), "built-in default course"
     mode = args.mode or ("fixed" if terrain is None else "optimized")
     duration = args.duration if args.duration is not None else (10.0 if terrain is None else None)
-    options = WalkOptions(
-        mode=mode, speed_mps=args.speed, duration_s=duration, fixed_dt_s=args.fixed_dt,
-        controller=controller_config(args),
+    options = apply_walk_settings(
+        WalkOptions(
+            mode=mode, speed_mps=args.speed, duration_s=duration, fixed_dt_s=args.fixed_dt,
+            controller=controller_config(args),
+        ),
+        args.settings,
     )
     out = out_dir(args.output)
     plan = None
@@ -98,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         result, ep = run_walk(terrain, options, progress=True, plan=plan, on_step=on_step)
     result.course = label
     summary = result.to_dict()
+    summary["settings"] = [list(kv) for kv in args.settings]
     np.savez_compressed(out / "log.npz", **ep.log)
     if terrain is not None:
         terrain.save(out / "course.json")
@@ -113,11 +120,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _get_plan(args, terrain, out: Path):
     from afmpc.plan import Plan
+    from afmpc.settings import apply_settings, split_settings
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
 
     if args.plan is not None:
         return Plan.load(args.plan)
-    plan = plan_trajectory(terrain, TrajOptOptions(speed_mps=args.speed, step_to=args.step_to))
+    options = TrajOptOptions(speed_mps=args.speed, step_to=args.step_to)
+    plan = plan_trajectory(terrain, apply_settings(options, split_settings(args.settings)["plan"], "plan."))
     plan.save(out / "plan.npz")
     r = plan.report
     periods = " ".join(f"{T:.3f}" for T in plan.step_periods)
