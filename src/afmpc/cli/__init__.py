@@ -21,7 +21,7 @@ from afmpc import __version__
 from afmpc.errors import AfmpcError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("terrain", "render", "plan", "height", "walk", "replay", "compare", "demo")
+COMMANDS = ("terrain", "render", "plan", "height", "walk", "replay", "compare", "diff", "demo")
 
 
 class _Parser(argparse.ArgumentParser):

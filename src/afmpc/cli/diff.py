@@ -1,0 +1,57 @@
+"""``afmpc diff``: two sweeps on the same courses, course by course (:mod:`afmpc.paired`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "diff",
+        help="compare two sweeps on the same courses, course by course",
+        description=(
+            "Matches the runs of two 'afmpc compare' sweeps (their results.jsonl, or the folders "
+            "holding them) by task: mode, course seed or file, stone count, speed and start "
+            "platform, whatever code or --set settings made them. Prints per mode and speed the "
+            "crossings in A and in B, the courses B won (crossed where A did not) and lost, the "
+            "failures by kind (off a top, calf, thigh, tilted, too low, ...), the mean speed of the "
+            "crossings and the medians of their plan_tracking (RMS height, RMS pitch, landing foot "
+            "pitch). A is the base, B the change."
+        ),
+    )
+    p.add_argument("a", type=Path, metavar="A", help="the base sweep: results.jsonl or its folder")
+    p.add_argument("b", type=Path, metavar="B", help="the other sweep: results.jsonl or its folder")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE",
+                   help="also write the comparison as JSON to FILE (one object per mode and speed)")
+    p.set_defaults(run=run)
+    return p
+
+
+def _records(path: Path, label: str) -> list[dict]:
+    from afmpc.errors import AfmpcError
+    from afmpc.sweep import read_results
+
+    file = path / "results.jsonl" if path.is_dir() else path
+    if not file.is_file():
+        raise AfmpcError(f"sweep {label}: no results file at {str(file)!r}")
+    records = list(read_results(file).values())
+    if not records:
+        raise AfmpcError(f"sweep {label}: {str(file)!r} holds no run records")
+    return records
+
+
+def run(args: argparse.Namespace) -> int:
+    from afmpc.cli._runs import write_json
+    from afmpc.paired import paired, paired_table
+
+    groups = paired(_records(args.a, "A"), _records(args.b, "B"))
+    print(f"A: {args.a}\nB: {args.b}\n")
+    print(paired_table(groups))
+    for g in groups:
+        if g.won or g.lost:
+            print(f"{g.mode} at {g.speed_mps:g} m/s: won {g.won or '-'}; lost {g.lost or '-'}")
+    if args.json is not None:
+        write_json(args.json, {"a": str(args.a), "b": str(args.b), "groups": [g.to_dict() for g in groups]})
+        print(f"wrote {args.json}")
+    return 0

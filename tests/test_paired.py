@@ -1,0 +1,82 @@
+"""Two sweeps compared run by run (:mod:`afmpc.paired`, ``afmpc diff``)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from afmpc.cli import main
+from afmpc.errors import AfmpcError
+from afmpc.paired import failure_kind, paired, paired_table
+
+
+def record(seed: int, success: bool, speed: float = 0.5, reason: str = "", mode: str = "optimized",
+           avg: float | None = None, z: float | None = None, key: str | None = None) -> dict:
+    return {
+        "key": key or f"{mode}-{seed}-{speed}-{reason}", "mode": mode, "seed": seed, "terrain_file": None,
+        "n_stones": 6, "speed_cmd_mps": speed, "platform_m": 1.0, "success": success,
+        "reason": "reached the goal" if success else reason, "avg_speed_mps": avg if success else None,
+        "plan_tracking": {"rms_com_z_m": z, "rms_com_x_m": z, "rms_pitch_rad": z,
+                          "touchdown_foot_pitch_median_rad": z} if success else None,
+    }
+
+
+CALF = "non-foot contact (L_calf_link on stone_5 at x = 1.95 m)"
+OFF_TOP = "reached the goal, but 1 touchdown(s) missed a stone top"
+TILTED = "trunk tilted (roll 0.01, pitch 0.80 rad)"
+
+
+def test_failures_are_sorted_by_kind() -> None:
+    assert failure_kind(record(1, True)) is None
+    assert failure_kind(record(1, False, reason=CALF)) == "calf"
+    assert failure_kind(record(1, False, reason=OFF_TOP)) == "off a top"
+    assert failure_kind(record(1, False, reason=TILTED)) == "tilted"
+    assert failure_kind(record(1, False, reason="plan failed: stone 2 ...")) == "no plan"
+    assert failure_kind(record(1, False, reason="something new")) == "other"
+
+
+def test_runs_are_paired_by_task_and_counted_course_by_course() -> None:
+    a = [record(1, True, avg=0.6, z=0.01), record(2, False, reason=CALF), record(3, True, avg=0.7, z=0.03),
+         record(4, True, avg=0.5, z=0.02), record(1, True, speed=2.0, avg=1.8, z=0.02),
+         record(9, True)]  # a course B does not have: left out
+    b = [record(3, False, reason=OFF_TOP, key="other code"), record(1, True, avg=0.8, z=0.02),
+         record(2, True, avg=0.9, z=0.04), record(4, True, avg=0.7, z=0.00),
+         record(1, False, speed=2.0, reason=TILTED)]
+    g05, g20 = paired(a, b)
+    assert (g05.speed_mps, g05.runs, g05.successes) == (0.5, 4, (3, 3))
+    assert (g05.won, g05.lost) == ([2], [3])
+    assert g05.failures == ({"calf": 1}, {"off a top": 1})
+    assert g05.mean_speed_mps == (pytest.approx(0.6), pytest.approx(0.8))
+    assert g05.tracking["rms_com_z_m"] == (pytest.approx(0.02), pytest.approx(0.02))
+    assert (g20.speed_mps, g20.successes, g20.lost, g20.mean_speed_mps) == (2.0, (1, 0), [1], (1.8, None))
+    table = paired_table([g05, g20])
+    assert "| optimized | 0.5 m/s | 3 → 3 of 4 | 1 | 1 | calf 1 | off a top 1 | 0.60 → 0.80 |" in table
+    assert "| 2 m/s | 1 → 0 of 1 | 0 | 1 | – | tilted 1 | 1.80 → – |" in table
+
+
+def test_sweeps_without_a_common_run_or_with_a_repeated_task_are_refused() -> None:
+    with pytest.raises(AfmpcError, match="share no run"):
+        paired([record(1, True)], [record(2, True)])
+    with pytest.raises(AfmpcError, match="sweep B has two runs of one task"):
+        paired([record(1, True)], [record(1, True, key="x"), record(1, False, reason=CALF, key="y")])
+
+
+def test_afmpc_diff_prints_and_writes_the_comparison(tmp_path, capsys) -> None:
+    for name, recs in (("a", [record(1, True, avg=0.6, z=0.01), record(2, False, reason=CALF)]),
+                       ("b", [record(1, False, reason=TILTED), record(2, True, avg=0.7, z=0.02)])):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    out = tmp_path / "diff.json"
+    assert main(["diff", str(tmp_path / "a"), str(tmp_path / "b" / "results.jsonl"), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| optimized | 0.5 m/s | 1 → 1 of 2 | 1 | 1 | calf 1 | tilted 1 |" in text
+    assert "optimized at 0.5 m/s: won [2]; lost [1]" in text
+    data = json.loads(out.read_text())
+    assert data["groups"][0]["won"] == [2] and data["groups"][0]["successes"] == [1, 1]
+
+
+def test_afmpc_diff_of_a_missing_sweep_is_a_one_line_error(tmp_path, capsys) -> None:
+    assert main(["diff", str(tmp_path / "nowhere"), str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "sweep A: no results file" in err
