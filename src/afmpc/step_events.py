@@ -124,6 +124,12 @@ class LiftoffHold:
         lengthening: the T_max of the test as a share of the step timing's own largest
             lengthening (``StepTiming.max_lengthen_s``; 0: the planned duration).
         late_landing: test (and hold) also when the landing foot is still in the air.
+
+    No hold brakes. A hold when the robot is too fast (the coming single support shorter than
+    planned by more than a sample) was tried at 0.5 m/s (seed 9901): the robot held for 0.5 s
+    and sped up from 0.7 to 1.8 m/s. Once the landing foot is down the DCM is ahead of both feet,
+    so no centre of pressure between them can brake it; only a foothold ahead of the DCM can,
+    which is what the step QP's shorter step gives.
     """
 
     enabled: bool = True
@@ -203,7 +209,10 @@ class StepQp:
             (``max_width_m`` - ``TrackingConfig.min_width_m``); the stones are 0.6 m wide.
         dcm_scale_m: a DCM offset missed at touchdown worth one unit [m]: 0.005 m, a third of the
             centre of pressure's half range, so the touchdown condition is nearly always met and
-            the QP chooses how (the next stance's CoP must absorb what is missed).
+            the QP chooses how (the next stance's CoP must absorb what is missed). 0.01 m (about
+            what the next stance's CoP can absorb over a step, 0.014 (1 - exp(-omega T))): decision
+            seeds 9900-9959, 0.5 m/s 55 -> 54, 2.0 m/s 52 -> 49 of 60 (won 2, lost 5), the robot
+            as fast (0.63 -> 0.64 m/s at 0.5): not kept.
         max_width_m: farthest a foot lands to its side of the body's centre line [m]: the hip-roll
             joint 0.08 m out (robot.md: 0.047 + 0.015 + 0.018) plus the 0.48 m leg at the hip
             roll's 0.31 rad limit (0.48 sin 0.31 = 0.146): 0.22 m.

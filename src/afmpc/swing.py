@@ -66,7 +66,20 @@ class SwingConfig:
             its stone at 2.0 m/s: seeds 9440-9454, 1.5 m/s 15/15 as before, 2.0 m/s 12 -> 13 of
             15, within the spread: not kept. Stiff (30, kd 1) again with the touchdown band
             (2026-12-22, seeds 9570-9599): 2.0 m/s 27 -> 16 of 30, again calves on stones.
-        kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad].
+        kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad]. At 2.0 m/s the
+            soft pitch (0.3) lets the swing foot swing to 1.0-1.5 rad toe-up mid-swing and land
+            0.28 rad toe-down (median). Pitch damping 1.0 (``--set swing.kd_foot=0,1,1``; decision
+            seeds 9900-9959, start platforms 0.6-1.6 m) lands it level (median 0.28 -> 0.04 rad,
+            the issue's 0.1 met) but crossed 52 -> 23 of 60 at 2.0 m/s (21 calf contacts) and 55
+            -> 53 at 0.5 m/s; with the ankle over the stone's centre as well
+            (``plan.stone_foot_offset_m=0``) 22 and 53: not kept. Why (seed 9907 at 2.0 m/s): a
+            level foot that lands 0.11 rad toe-up with its ankle 4 mm ahead of a short stone's
+            rear edge touches that edge only; the stance leg's backward push at the ankle, above
+            the edge, turns it further toe-up (0.40 rad) and it slides 5 cm back off the stone,
+            and the next swing clips the stone's top. A toe-down landing first touches near the
+            stone's front edge, where the same push turns the foot flat onto the stone. The
+            landing-pitch target and crossing pull apart until the stance foot's rotation is
+            controlled where it touches (its contact point, not the nominal sole).
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),

@@ -83,6 +83,11 @@ class PlanReference(Reference):
     time rather than stretched over the hold and the step after it (the stretch slows the
     reference, the MPC brakes the body and the hold lasts longer: seed 9691 held 0.45 s while the
     speed fell from 0.70 to 0.14 m/s): 91 of 100, the same count (2 won, 2 lost).
+    Nor the plan along the course read at the robot's own x (pitch, x, z and their rates at the
+    plan time whose CoM is where the robot's is; sideways by step phase), so that a robot whose
+    steps were cut short is not pulled on by a reference moved ahead: with no position error
+    along x the loop tracked the plan's speed alone, ran 10 % slow in the run-up and fell at the
+    first stone (seed 9901, 0.5 m/s).
     """
 
     def __init__(self, plan: Plan, config: TrackingConfig | None = None) -> None:
