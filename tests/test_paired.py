@@ -80,3 +80,27 @@ def test_afmpc_diff_of_a_missing_sweep_is_a_one_line_error(tmp_path, capsys) -> 
     assert main(["diff", str(tmp_path / "nowhere"), str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "sweep A: no results file" in err
+
+
+def test_a_resumed_sweep_counts_its_later_runs_and_unmatched_runs_are_reported(tmp_path, capsys) -> None:
+    first = record(1, False, reason=CALF, key="old code")
+    again = record(1, True, avg=0.6, z=0.01, key="new code")  # the same task, run again after a change
+    with pytest.raises(AfmpcError, match="resumed after a change"):
+        paired([first, again], [record(1, True)])
+    (g,) = paired([first, again], [record(1, True, avg=0.5, z=0.01)], repeated="last")
+    assert g.successes == (1, 1) and g.runs == 1
+    for name, recs in (("a", [first, again, record(5, True, avg=0.6, z=0.01)]), ("b", [record(1, True)])):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    assert main(["diff", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert "A: 1 run(s) the other sweep does not have, left out; 1 earlier run(s)" in out
+    assert "| 1 → 1 of 1 |" in out
+
+
+def test_course_files_and_seeds_pair_in_one_group() -> None:
+    file = {"seed": None, "terrain_file": "c.json"}
+    a = [record(1, False, reason=CALF), {**record(0, True, avg=0.5), **file}]
+    b = [record(1, True, avg=0.5), {**record(0, False, reason=TILTED), **file}]
+    (g,) = paired(a, b)
+    assert (g.won, g.lost) == ([1], ["c.json"])

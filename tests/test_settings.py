@@ -13,7 +13,13 @@ from afmpc.controller_config import ControllerConfig
 from afmpc.errors import ConfigError
 from afmpc.factory import WalkOptions
 from afmpc.provenance import config_digest
-from afmpc.settings import apply_settings, apply_walk_settings, parse_setting, split_settings
+from afmpc.settings import (
+    apply_controller_settings,
+    apply_settings,
+    apply_walk_settings,
+    parse_setting,
+    split_settings,
+)
 from afmpc.sweep import CourseTask, plan_options, walk_options
 from afmpc.swing import SwingConfig
 
@@ -80,11 +86,33 @@ def test_the_run_and_the_planner_take_their_own_prefixes() -> None:
             split_settings([(name, "1")])
 
 
-def test_the_contact_limits_stay_one_for_the_mpc_and_the_wbc() -> None:
+def test_the_contact_limits_stay_one_for_the_planner_the_mpc_and_the_wbc() -> None:
     w = apply_walk_settings(WalkOptions(), [("limits.mu", "0.4")])
     assert w.controller.mpc.limits.mu == w.controller.wbc.limits.mu == 0.4
-    with pytest.raises(ConfigError, match=r"must agree; set them as limits\.FIELD"):
-        apply_walk_settings(WalkOptions(), [("mpc.limits.mu", "0.4")])
+    task = CourseTask(mode="optimized", seed=3, settings=(("limits.toe_m", "0.07"),))
+    limits = walk_options(task).controller.mpc.limits
+    assert limits == walk_options(task).controller.wbc.limits == plan_options(task).limits
+    assert limits.toe_m == 0.07
+    for name in ("mpc.limits.mu", "wbc.limits.mu", "plan.limits.mu"):
+        with pytest.raises(ConfigError, match=r"use limits\.FIELD \(the planner's, the MPC's and the WBC's"):
+            split_settings([(name, "0.4")])
+    with pytest.raises(ConfigError, match="'limits' is a group of settings"):
+        split_settings([("limits", "0.4")])
+    # the Python API without the split still keeps the two controller copies together
+    with pytest.raises(ConfigError, match="must agree"):
+        apply_controller_settings(ControllerConfig(), [("mpc.limits.mu", "0.4")])
+
+
+def test_fields_with_their_own_option_are_refused_under_any_path() -> None:
+    for name, option in (("walk.controller.controller", "the controller's own names"),
+                         ("walk.controller.swing.kp", "the controller's own names"),
+                         ("mpc.srb.inertia_body", "--mpc-inertia")):
+        with pytest.raises(ConfigError, match=f"use {option}"):
+            split_settings([(name, "1")])
+
+
+def test_a_float_field_holding_an_int_takes_a_decimal() -> None:
+    assert apply_walk_settings(WalkOptions(ramp_s=1), [("walk.ramp_s", "0.5")]).ramp_s == 0.5
 
 
 def test_a_sweep_task_carries_its_settings_into_its_options_and_its_key() -> None:
@@ -103,6 +131,9 @@ def test_a_sweep_task_carries_its_settings_into_its_options_and_its_key() -> Non
     assert again == task and again.key == task.key
     with pytest.raises(ConfigError, match="use --speed"):
         CourseTask(mode="optimized", seed=3, settings=(("plan.speed_mps", "1"),))
+    for bad in (("swing.kd_foot", "0,1,1"), (("swing..kp", "1"),), (("a", "b", "c"),)):
+        with pytest.raises(ConfigError):  # not pairs, or not a name
+            CourseTask(mode="optimized", seed=3, settings=bad)
 
 
 def test_walk_set_runs_what_the_python_api_runs_with_that_configuration(tmp_path) -> None:
@@ -129,6 +160,12 @@ def test_walk_set_runs_what_the_python_api_runs_with_that_configuration(tmp_path
     (["compare", "--courses", "1", "--modes", "fixed", "--set", "mpc.horizon=0"],
      "horizon must be in [1, 50]"),
     (["plan", "course.json", "--set", "swing.kp=1,1,1"], "afmpc plan takes the planner's settings only"),
+    (["height", "--set", "plan.w_speed=1"], "afmpc height takes the controller's settings only"),
+    (["walk", "--flat", "--set", "plan.w_speed=1"], "'plan.w_speed': the fixed mode makes no plan"),
+    (["compare", "--courses", "1", "--modes", "fixed", "--set", "plan.w_speed=1"],
+     "'plan.w_speed': only the optimized mode plans"),
+    (["plan", "course.json", "--set", "limits.mu=0.4"], "'limits.mu': use --mu instead"),
+    (["plan", "course.json", "--set", "walk.swing_samples=5"], "'walk.swing_samples': afmpc plan takes"),
 ])
 def test_a_wrong_set_option_is_a_one_line_error(argv, message, tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
@@ -142,3 +179,15 @@ def test_a_wrong_set_option_is_a_one_line_error(argv, message, tmp_path, capsys,
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert message in err and "Traceback" not in err
+
+
+def test_height_set_changes_the_controller_and_says_so(tmp_path) -> None:
+    out = tmp_path / "height"
+    argv = ["height", "--duration", "0.5", "--set", "wbc.kp_pos=100,100,50", "--set", "limits.mu=0.45", "-o",
+            str(out)]
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"] == [["wbc.kp_pos", "100,100,50"], ["limits.mu", "0.45"]]
+    assert main(["height", "--duration", "0.5", "-o", str(tmp_path / "plain")]) == 0
+    with np.load(out / "log_mpc_wbc.npz") as a, np.load(tmp_path / "plain" / "log_mpc_wbc.npz") as b:
+        assert not np.array_equal(a["tau"], b["tau"])  # a softer height gain: other torques

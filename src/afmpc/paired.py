@@ -18,7 +18,9 @@ from typing import Any
 
 from afmpc.errors import AfmpcError
 
-__all__ = ["FAILURE_KINDS", "PairedGroup", "failure_kind", "paired", "paired_table", "run_identity"]
+__all__ = [
+    "FAILURE_KINDS", "PairedGroup", "failure_kind", "index_runs", "paired", "paired_table", "run_identity",
+]
 
 #: (text in a failed run's reason, its kind), checked in order.
 FAILURE_KINDS = (
@@ -109,18 +111,21 @@ def _course(record: Mapping[str, Any]):
     return record.get("seed") if record.get("seed") is not None else record.get("terrain_file")
 
 
-def paired(a: Iterable[Mapping[str, Any]], b: Iterable[Mapping[str, Any]]) -> list[PairedGroup]:
+def paired(
+    a: Iterable[Mapping[str, Any]], b: Iterable[Mapping[str, Any]], repeated: str = "error"
+) -> list[PairedGroup]:
     """The (mode, speed) groups of the runs records ``a`` and ``b`` share (:func:`run_identity`),
-    sorted by mode and speed. Raises AfmpcError when they share no run, or when one sweep has two
-    runs of the same task (two results files concatenated, say)."""
-    by_a, by_b = _index(a, "A"), _index(b, "B")
+    sorted by mode and speed. A sweep with two runs of one task (a results file resumed after a
+    change of code or settings appends new runs) raises AfmpcError with ``repeated`` "error", and
+    keeps the later run with "last". Raises AfmpcError when the sweeps share no run."""
+    by_a, by_b = index_runs(a, "A", repeated)[0], index_runs(b, "B", repeated)[0]
     common = [k for k in by_a if k in by_b]
     if not common:
         raise AfmpcError("the two sweeps share no run (same mode, course, stone count, speed and platform)")
     groups: dict[tuple[str, float], list[tuple]] = {}
     for key in common:
         groups.setdefault((key[0], key[4]), []).append(key)
-    order = sorted(groups.items(), key=lambda kv: (str(kv[0][0]), kv[0][1] or 0.0))
+    order = sorted(groups.items(), key=lambda kv: (str(kv[0][0]), kv[0][1] if kv[0][1] is not None else -1.0))
     return [_group(mode, speed, [by_a[k] for k in keys], [by_b[k] for k in keys])
             for (mode, speed), keys in order]
 
@@ -142,8 +147,8 @@ def _group(mode, speed, ra: list[Mapping[str, Any]], rb: list[Mapping[str, Any]]
         speed_mps=float(speed) if speed is not None else float("nan"),
         runs=len(pairs),
         successes=(len(ok_a), len(ok_b)),
-        won=sorted(_course(y) for x, y in pairs if y.get("success") and not x.get("success")),
-        lost=sorted(_course(x) for x, y in pairs if x.get("success") and not y.get("success")),
+        won=sorted((_course(y) for x, y in pairs if y.get("success") and not x.get("success")), key=str),
+        lost=sorted((_course(x) for x, y in pairs if x.get("success") and not y.get("success")), key=str),
         failures=(dict(Counter(filter(None, map(failure_kind, ra)))),
                   dict(Counter(filter(None, map(failure_kind, rb))))),
         mean_speed_mps=(speed_of(ok_a), speed_of(ok_b)),
@@ -151,17 +156,26 @@ def _group(mode, speed, ra: list[Mapping[str, Any]], rb: list[Mapping[str, Any]]
     )
 
 
-def _index(records: Iterable[Mapping[str, Any]], label: str) -> dict[tuple, Mapping[str, Any]]:
+def index_runs(
+    records: Iterable[Mapping[str, Any]], label: str, repeated: str = "error"
+) -> tuple[dict[tuple, Mapping[str, Any]], int]:
+    """A sweep's records by :func:`run_identity` (the later of two runs of one task with
+    ``repeated`` "last"), and how many earlier runs that left out."""
+    if repeated not in ("error", "last"):
+        raise ValueError(f"repeated must be 'error' or 'last', got {repeated!r}")
     out: dict[tuple, Mapping[str, Any]] = {}
+    dropped = 0
     for r in records:
         key = run_identity(r)
         if key in out:
-            raise AfmpcError(
-                f"sweep {label} has two runs of one task ({key[0]} mode, course {_course(r)}, "
-                f"{key[4]} m/s): compare results files of one sweep each"
-            )
+            if repeated == "error":
+                raise AfmpcError(
+                    f"sweep {label} has two runs of one task ({key[0]} mode, course {_course(r)}, "
+                    f"{key[4]} m/s), as a results file resumed after a change of code or settings has"
+                )
+            dropped += 1
         out[key] = r
-    return out
+    return out, dropped
 
 
 def _pair(values: tuple, spec: str, scale: float = 1.0) -> str:

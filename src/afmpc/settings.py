@@ -7,14 +7,16 @@ value written as on a command line (``afmpc walk --set ...``, ``afmpc compare --
 - ``GROUP.FIELD=VALUE`` (or a bare ``FIELD`` of the controller, e.g. ``touchdown_phase=0.4``): the
   controller's settings, :class:`afmpc.controller_config.ControllerConfig` (groups ``mpc``, ``wbc``,
   ``swing``, ``step_qp``, ``step_timing``, ``liftoff_hold``, nested as deep as they go:
-  ``mpc.srb.mass_kg=11``); ``limits.FIELD=VALUE`` sets the contact limits the MPC and the WBC
-  share (``limits.mu=0.4``: both, as one source of truth);
+  ``mpc.srb.mass_kg=11``); ``limits.FIELD=VALUE`` sets the contact limits the planner, the MPC
+  and the WBC share (``limits.mu=0.4``: all three, as one source of truth);
 - ``walk.FIELD=VALUE``: a run's :class:`afmpc.factory.WalkOptions` (``walk.swing_samples=5``);
-- ``plan.FIELD=VALUE``: the planner's :class:`afmpc.trajopt.TrajOptOptions` (``plan.w_speed=20``).
+- ``plan.FIELD=VALUE``: the planner's :class:`afmpc.trajopt.TrajOptOptions` (``plan.w_speed=20``);
+  its contact limits are ``limits.FIELD``, with the controller's.
 
 A value is read by the type of the field's current value: a number, ``true``/``false``, ``none``
 (where the field may be None), comma-separated numbers for a tuple or an array (as many as it has),
-or text. The dataclass then checks the value as it checks any other (its ``__post_init__``). Every
+or text. The dataclass then checks the value as it checks any other (its ``__post_init__``; a field
+it does not check is taken as given). Every
 error is one line naming the setting: an unknown field (with the close names), a group set as a
 value, a value of the wrong kind, or the dataclass's own refusal.
 """
@@ -33,7 +35,10 @@ import numpy as np
 
 from afmpc.errors import ConfigError
 
-__all__ = ["Setting", "apply_settings", "apply_walk_settings", "parse_setting", "split_settings"]
+__all__ = [
+    "Setting", "apply_controller_settings", "apply_settings", "apply_walk_settings", "parse_setting",
+    "planner_settings", "split_settings",
+]
 
 #: One setting: (dotted path, value as written).
 Setting = tuple[str, str]
@@ -41,17 +46,22 @@ Setting = tuple[str, str]
 #: The prefixes that select another options object than the controller's.
 ROOTS = ("walk", "plan")
 
-#: Fields that have their own command-line options (set them there, so a run has one source of truth).
+#: Fields (and everything under them) that have their own options: set them there, so a run has
+#: one source of truth and its records say what it ran.
 OWN_OPTIONS = {
     "walk.mode": "--mode",
     "walk.speed_mps": "--speed",
     "walk.duration_s": "--duration",
     "walk.fixed_dt_s": "--fixed-dt",
-    "walk.controller": "--set with the controller's own fields (no 'walk.')",
+    "walk.controller": "the controller's own names (no 'walk.')",
     "plan.speed_mps": "--speed",
     "plan.step_to": "--step-to / --no-step-to",
+    "plan.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
+    "mpc.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
+    "wbc.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
     "controller": "--controller",
     "step_qp.enabled": "--step-qp / --no-step-qp",
+    "mpc.srb.inertia_body": "--mpc-inertia",
 }
 
 _TRUE = ("true", "yes", "on", "1")
@@ -72,26 +82,40 @@ def parse_setting(text: str) -> Setting:
     return path, value.strip()
 
 
-def split_settings(settings: Iterable[Setting]) -> dict[str, list[Setting]]:
+def split_settings(
+    settings: Iterable[Setting], own: dict[str, str] | None = None
+) -> dict[str, list[Setting]]:
     """The settings per options object: {"controller": [...], "walk": [...], "plan": [...]},
-    each path without its "walk." / "plan." prefix. Refuses the fields that have their own
-    command-line option (:data:`OWN_OPTIONS`)."""
+    each path without its "walk." / "plan." prefix; ``limits.FIELD`` goes to the controller (the
+    MPC's and the WBC's limits) and to the planner (its ``limits``), so the three stay one.
+    Refuses the fields that have their own option (:data:`OWN_OPTIONS`, and a command's ``own``)."""
+    refused = {**OWN_OPTIONS, **(own or {})}
     out: dict[str, list[Setting]] = {"controller": [], "walk": [], "plan": []}
     for path, value in settings:
-        if path in OWN_OPTIONS:
-            raise ConfigError(f"setting '{path}': use {OWN_OPTIONS[path]} instead")
+        for name, option in refused.items():
+            if path == name or path.startswith(name + "."):
+                raise ConfigError(f"setting '{path}': use {option} instead")
         root, _, rest = path.partition(".")
+        if root in (*ROOTS, "limits") and not rest:
+            raise ConfigError(f"setting '{path}': '{root}' is a group of settings; name one of its fields, "
+                              f"e.g. {root}.{_example(root)}")
         if root in ROOTS:
-            if not rest:
-                raise ConfigError(f"setting '{path}': name one of its fields, e.g. {root}.{_example(root)}")
             out[root].append((rest, value))
         else:
             out["controller"].append((path, value))
+            if root == "limits":
+                out["plan"].append((path, value))
     return out
 
 
+def planner_settings(groups: dict[str, list[Setting]]) -> list[Setting]:
+    """The settings of ``split_settings``'s groups that act on the planner alone (its "plan." ones;
+    not ``limits.FIELD``, which acts on the controller too), as written (with "plan.")."""
+    return [("plan." + path, value) for path, value in groups["plan"] if not path.startswith("limits.")]
+
+
 def _example(root: str) -> str:
-    return {"walk": "swing_samples", "plan": "w_speed"}[root]
+    return {"walk": "swing_samples", "plan": "w_speed", "limits": "mu"}[root]
 
 
 def apply_settings(options: T, settings: Sequence[Setting], prefix: str = "") -> T:
@@ -107,19 +131,26 @@ def apply_walk_settings(walk: T, settings: Iterable[Setting]) -> T:
     controller's (``walk.controller``) set; the "plan." ones are left to the planner's options."""
     groups = split_settings(settings)
     walk = apply_settings(walk, groups["walk"], "walk.")
-    controller = walk.controller  # type: ignore[attr-defined]
-    for path, value in groups["controller"]:
+    controller = apply_controller_settings(walk.controller, groups["controller"])  # type: ignore[attr-defined]
+    return dataclasses.replace(walk, controller=controller)  # type: ignore[type-var]
+
+
+def apply_controller_settings(controller: T, settings: Iterable[Setting]) -> T:
+    """A copy of a :class:`afmpc.controller_config.ControllerConfig` with the controller's
+    settings (no prefix) set; ``limits.FIELD`` sets the MPC's and the WBC's contact limits at once,
+    and the two must agree afterwards."""
+    for path, value in settings:
         if path.startswith("limits."):  # the contact limits the MPC and the WBC share
             for part in ("mpc", "wbc"):
                 controller = _set(controller, [part, *path.split(".")], value, path)
         else:
             controller = _set(controller, path.split("."), value, path)
-    if controller.mpc.limits != controller.wbc.limits:
+    if controller.mpc.limits != controller.wbc.limits:  # type: ignore[attr-defined]
         raise ConfigError(
             "settings: the MPC's and the WBC's contact limits must agree; set them as limits.FIELD "
-            "(both at once), not as mpc.limits or wbc.limits"
+            "(all at once), not as mpc.limits or wbc.limits"
         )
-    return dataclasses.replace(walk, controller=controller)  # type: ignore[type-var]
+    return controller
 
 
 def _set(obj: Any, parts: list[str], text: str, full: str) -> Any:
@@ -185,8 +216,8 @@ def _parse(text: str, current: Any, hint: tuple[bool, type | None], full: str) -
         if low in _TRUE or low in _FALSE:
             return low in _TRUE
         raise ConfigError(f"setting '{full}': expected true or false, got {text!r}")
-    if isinstance(current, int | float):
-        return _number(text, type(current), full)
+    if isinstance(current, int | float):  # the declared type first: a float field may hold an int
+        return _number(text, kind if kind in (int, float) else type(current), full)
     if isinstance(current, np.ndarray | tuple | list):
         return _sequence(text, current, full)
     if isinstance(current, str):

@@ -128,7 +128,12 @@ class CourseTask:
             raise ConfigError(f"a task needs n_stones >= 0, got {self.n_stones}")
         if self.mpc_inertia is not None:  # a list from JSON must hash and compare like the tuple
             object.__setattr__(self, "mpc_inertia", tuple(float(v) for v in self.mpc_inertia))
-        object.__setattr__(self, "settings", tuple((str(k), str(v)) for k, v in self.settings))
+        pairs = []
+        for item in self.settings:
+            if isinstance(item, str) or len(item) != 2:
+                raise ConfigError(f"a task's settings are (name, value) pairs, got {item!r}")
+            pairs.append(settings.parse_setting(f"{item[0]}={item[1]}"))
+        object.__setattr__(self, "settings", tuple(pairs))
         settings.split_settings(self.settings)  # refuses a field that has its own option now
 
     @property

@@ -24,17 +24,27 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "(default: step-to)")
 
 
-def add_settings_option(p: argparse.ArgumentParser, planner_only: bool = False) -> None:
+def add_settings_option(
+    p: argparse.ArgumentParser, planner_only: bool = False, controller_only: bool = False
+) -> None:
     """``--set NAME=VALUE`` (repeatable): any field of the options by name (:mod:`afmpc.settings`)."""
-    if planner_only:
-        text = ("set a field of the planner's options by name, e.g. --set plan.w_speed=20 or "
-                "--set plan.limits.mu=0.4 (repeatable; the names of afmpc.trajopt.TrajOptOptions)")
+    if controller_only:
+        text = ("set a field of the controller's options by name, e.g. --set wbc.kp_pos=100,100,200 "
+                "or --set limits.mu=0.4 (the MPC's and the WBC's) (repeatable; the names of "
+                "afmpc.controller_config."
+                "ControllerConfig, as in afmpc walk --help)")
+    elif planner_only:
+        text = ("set a field of the planner's options by name, e.g. --set plan.w_speed=20, or its "
+                "contact limits as limits.FIELD, e.g. --set limits.toe_m=0.07 (repeatable; the names "
+                "of afmpc.trajopt.TrajOptOptions; --mu, --runup-steps, --goal-steps and --max-iter "
+                "are set by their options)")
     else:
         text = ("set any field of the controller's, the run's or the planner's options by name "
                 "(repeatable, applied in order): GROUP.FIELD=VALUE for the controller "
                 "(afmpc.controller_config.ControllerConfig: mpc, wbc, swing, step_qp, step_timing, "
                 "liftoff_hold, ...; e.g. --set swing.kd_foot=0,1,1 --set mpc.horizon=12), limits.FIELD "
-                "for the contact limits the MPC and the WBC share (--set limits.mu=0.4), walk.FIELD "
+                "for the contact limits the planner, the MPC and the WBC share (--set limits.mu=0.4), "
+                "walk.FIELD "
                 "for the run (afmpc.factory.WalkOptions, e.g. walk.swing_samples=5), plan.FIELD for "
                 "the planner (afmpc.trajopt.TrajOptOptions, e.g. plan.w_speed=20). Numbers, "
                 "true/false, none, or comma-separated numbers for a tuple; an unknown name or a value "

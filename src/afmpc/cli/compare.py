@@ -168,10 +168,16 @@ def run(args: argparse.Namespace) -> int:
 
 def _check_settings(tasks) -> None:
     """Apply the --set settings to the first task of each mode now, so a wrong name stops the
-    sweep before it starts rather than failing every run."""
+    sweep before it starts rather than failing every run; planner settings need the optimized mode."""
+    from afmpc.errors import ConfigError
+    from afmpc.settings import planner_settings, split_settings
     from afmpc.sweep import plan_options, walk_options
 
-    for mode in {t.mode for t in tasks}:
+    modes = {t.mode for t in tasks}
+    planner = planner_settings(split_settings(tasks[0].settings)) if tasks else []
+    if planner and "optimized" not in modes:
+        raise ConfigError(f"setting '{planner[0][0]}': only the optimized mode plans (--modes)")
+    for mode in modes:
         task = next(t for t in tasks if t.mode == mode)
         walk_options(task)
         if mode == "optimized":

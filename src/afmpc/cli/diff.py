@@ -13,7 +13,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
         description=(
             "Matches the runs of two 'afmpc compare' sweeps (their results.jsonl, or the folders "
             "holding them) by task: mode, course seed or file, stone count, speed and start "
-            "platform, whatever code or --set settings made them. Prints per mode and speed the "
+            "platform, whatever code or --set settings made them (a results file resumed after a "
+            "change holds a task twice: its later run counts; runs only one sweep has are left out "
+            "and counted). Prints per mode and speed the "
             "crossings in A and in B, the courses B won (crossed where A did not) and lost, the "
             "failures by kind (off a top, calf, thigh, tilted, too low, ...), the mean speed of the "
             "crossings and the medians of their plan_tracking (RMS height, RMS pitch, landing foot "
@@ -29,6 +31,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def _records(path: Path, label: str) -> list[dict]:
+    """A sweep's run records in file order (:func:`afmpc.sweep.read_results`)."""
     from afmpc.errors import AfmpcError
     from afmpc.sweep import read_results
 
@@ -43,10 +46,18 @@ def _records(path: Path, label: str) -> list[dict]:
 
 def run(args: argparse.Namespace) -> int:
     from afmpc.cli._runs import write_json
-    from afmpc.paired import paired, paired_table
+    from afmpc.paired import index_runs, paired, paired_table
 
-    groups = paired(_records(args.a, "A"), _records(args.b, "B"))
-    print(f"A: {args.a}\nB: {args.b}\n")
+    a, b = _records(args.a, "A"), _records(args.b, "B")
+    groups = paired(a, b, repeated="last")
+    print(f"A: {args.a}\nB: {args.b}")
+    (runs_a, old_a), (runs_b, old_b) = index_runs(a, "A", "last"), index_runs(b, "B", "last")
+    for label, runs, other, old in (("A", runs_a, runs_b, old_a), ("B", runs_b, runs_a, old_b)):
+        alone = sum(k not in other for k in runs)
+        if alone or old:
+            print(f"{label}: {alone} run(s) the other sweep does not have, left out; "
+                  f"{old} earlier run(s) of a task run again later, left out")
+    print()
     print(paired_table(groups))
     for g in groups:
         if g.won or g.lost:

@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 
 from afmpc.cli._common import bounded_float
-from afmpc.cli._runs import add_controller_options, controller_config, out_dir, write_json
+from afmpc.cli._runs import (
+    add_controller_options,
+    add_settings_option,
+    controller_config,
+    out_dir,
+    write_json,
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -20,6 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     add_controller_options(p)
+    add_settings_option(p, controller_only=True)
     p.add_argument("--compare", action="store_true", help="run both controllers and plot them together")
     p.add_argument("--duration", type=bounded_float(0.5, 120.0, "--duration"), default=6.0, metavar="S",
                    help="simulated time in s (default: 6)")
@@ -39,8 +46,14 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from afmpc.episode import HeightOptions, run_height
+    from afmpc.errors import ConfigError
+    from afmpc.settings import apply_controller_settings, planner_settings, split_settings
     from afmpc.viz import plot_height
 
+    groups = split_settings(args.settings)
+    others = [("walk." + p, v) for p, v in groups["walk"]] + planner_settings(groups)
+    if others:
+        raise ConfigError(f"setting '{others[0][0]}': afmpc height takes the controller's settings only")
     out = out_dir(args.output)
     controllers = ["mpc", "mpc+wbc"] if args.compare else [args.controller]
     summaries, logs = {}, {}
@@ -50,10 +63,11 @@ def run(args: argparse.Namespace) -> int:
             frequency_hz=args.frequency,
             duration_s=args.duration,
             mpc_dt_s=args.mpc_dt,
-            controller=controller_config(args, name),
+            controller=apply_controller_settings(controller_config(args, name), groups["controller"]),
         )
         result, ep = run_height(opts, progress=True)
         summary = result.to_dict()
+        summary["settings"] = [list(kv) for kv in args.settings]
         summaries[name] = summary
         logs[{"mpc": "MPC only", "mpc+wbc": "MPC+WBC"}[name]] = ep.log
         tag = name.replace("+", "_")

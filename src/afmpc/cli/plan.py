@@ -66,10 +66,14 @@ def run(args: argparse.Namespace) -> int:
         max_iter=args.max_iter,
         step_to=args.step_to,
     )
-    groups = split_settings(args.settings)
-    if groups["controller"] or groups["walk"]:
-        name = (groups["controller"] or groups["walk"])[0][0]
-        raise ConfigError(f"setting '{name}': afmpc plan takes the planner's settings only (plan.FIELD)")
+    own = {"limits.mu": "--mu", "plan.runup_steps": "--runup-steps", "plan.goal_steps": "--goal-steps",
+           "plan.max_iter": "--max-iter"}
+    groups = split_settings(args.settings, own)
+    others = [("walk." + p, v) for p, v in groups["walk"]]
+    others += [(p, v) for p, v in groups["controller"] if not p.startswith("limits.")]
+    if others:
+        raise ConfigError(f"setting '{others[0][0]}': afmpc plan takes the planner's settings only "
+                          f"(plan.FIELD, limits.FIELD)")
     plan = plan_trajectory(terrain, apply_settings(options, groups["plan"], "plan."))
     try:
         plan.save(args.output)

@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from afmpc.episode import WalkOptions, run_walk
-    from afmpc.settings import apply_walk_settings
+    from afmpc.errors import ConfigError
+    from afmpc.settings import apply_walk_settings, planner_settings, split_settings
     from afmpc.terrain import Terrain, default_course, generate_course
 
     check_watch_options(args)
@@ -90,6 +91,12 @@ def run(args: argparse.Namespace) -> int:
         ),
         args.settings,
     )
+    planner = planner_settings(split_settings(args.settings))
+    if planner and (mode != "optimized" or args.plan is not None):
+        why = f"the {mode} mode makes no plan"
+        if args.plan is not None:
+            why = f"the plan is read from {args.plan}"
+        raise ConfigError(f"setting '{planner[0][0]}': {why}")
     out = out_dir(args.output)
     plan = None
     if mode == "optimized":
