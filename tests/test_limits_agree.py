@@ -112,3 +112,20 @@ def test_tracker_hands_the_controller_the_planners_stone_range():
         else:
             assert cop is None
     assert on_stone == 4
+
+
+def test_the_friction_pyramid_lies_inside_the_simulated_contacts_cone() -> None:
+    """Independent reference: MuJoCo's compiled scene. MuJoCo's contact takes the larger sliding
+    friction of the two geoms; the pyramid |F_x|, |F_y| <= mu F_z reaches sqrt(2) mu at its
+    corners, which must stay inside that cone (and it should not be needlessly small)."""
+    from afmpc.sim import Simulator
+
+    sim = Simulator(generate_course(3, 4))
+    model = sim.model
+    feet = [model.geom(name).id for name in ("L_foot", "R_foot")]
+    stones = [i for i in range(model.ngeom) if model.geom(i).name.startswith("stone_")]
+    assert stones
+    mu_contact = min(max(model.geom_friction[f, 0], model.geom_friction[s, 0]) for f in feet for s in stones)
+    for limits in (ContactLimits(), OPTIONS.limits, MpcConfig().limits):
+        assert np.sqrt(2.0) * limits.mu <= mu_contact
+        assert limits.mu >= 0.9 * mu_contact / np.sqrt(2.0)

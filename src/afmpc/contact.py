@@ -118,7 +118,20 @@ class ContactLimits:
     """Limits on one stance foot's 5-D input (eq. 9b-9c and the line foot).
 
     Attributes:
-        mu: friction coefficient of the pyramid |F_x|, |F_y| <= mu F_z (world axes).
+        mu: friction coefficient of the pyramid |F_x|, |F_y| <= mu F_z (world axes), shared by the
+            planner, the MPC and the WBC: the largest pyramid inside the simulated contact's
+            friction cone, whose coefficient is 1.0 (the MJCF's foot geoms and the scene's stones;
+            MuJoCo takes the larger of the two), is 1.0 / sqrt(2) = 0.707 at its corners: 0.7. The
+            authors' MPC used 0.5 (robot.md), for their floor. At 2.0 m/s the MPC's forces sat on
+            that cone (|F_x| = 0.5 F_z, and at f_max_n, in 17 % of a stance foot's ticks, seed
+            9944): it asked up to 500 N of normal force to get the horizontal force it wanted and
+            the trunk rose 5-11 cm above the plan. 0.5 -> 0.7 (``--set limits.mu=0.7``), decided on
+            seeds 9900-9959 (start platforms 0.6-1.6 m, optimized mode), crossed 55 / 60 / 58 / 52
+            -> 55 / 60 / 57 / 56 of 60 at 0.5 / 1.0 / 1.5 / 2.0 m/s; checked on 9960-10019: 59 /
+            59 / 58 / 50 -> 58 / 59 / 58 / 47 (451 -> 450 of 480: no change in crossing). The
+            median RMS height error of the crossings fell on all eight (0.8 / 1.5 / 2.2 / 2.6 ->
+            0.6 / 1.2 / 1.8 / 2.1 cm and 0.8 / 1.5 / 2.2 / 2.4 -> 0.7 / 1.1 / 1.8 / 2.0 cm) and the
+            mean speed came nearer the command at 1.0-2.0 m/s (+0.01 to +0.05 m/s).
         f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min: a stance foot
             presses, so its friction and moment limits are never all zero).
         toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m] (default: the MJCF's
@@ -141,7 +154,7 @@ class ContactLimits:
             courses, 0.4 96/96 and 9/16.
     """
 
-    mu: float = 0.5
+    mu: float = 0.7
     f_min_n: float = 1.0
     f_max_n: float = 500.0
     toe_m: float = field(default_factory=_toe)

@@ -28,8 +28,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="terrain file (afmpc.terrain version 1), e.g. from 'afmpc terrain'")
     p.add_argument("--speed", type=bounded_float(0.1, 3.0, "--speed"), default=1.5,
                    metavar="M/S", help="commanded forward speed in m/s (default: 1.5)")
-    p.add_argument("--mu", type=bounded_float(0.05, 2.0, "--mu"), default=0.5,
-                   help="friction coefficient of the contact model (default: 0.5)")
+    p.add_argument("--mu", type=bounded_float(0.05, 2.0, "--mu"), default=None,
+                   help="friction coefficient of the contact model: its friction pyramid, shared with "
+                        "the MPC and the WBC (default: afmpc.contact.ContactLimits' 0.7, inside the "
+                        "simulated contact's friction cone of 1.0)")
     p.add_argument("--runup-steps", type=bounded_int(1, 30, "--runup-steps"), default=None,
                    metavar="N",
                    help="touchdowns on the start platform before the first stone "
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     terrain = Terrain.load(args.course)
     options = TrajOptOptions(
         speed_mps=args.speed,
-        limits=ContactLimits(mu=args.mu),
+        limits=ContactLimits() if args.mu is None else ContactLimits(mu=args.mu),
         runup_steps=args.runup_steps,
         goal_steps=args.goal_steps,
         max_iter=args.max_iter,
