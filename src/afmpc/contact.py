@@ -131,7 +131,8 @@ class ContactLimits:
             59 / 58 / 50 -> 58 / 59 / 58 / 47 (451 -> 450 of 480: no change in crossing). The
             median RMS height error of the crossings fell on all eight (0.8 / 1.5 / 2.2 / 2.6 ->
             0.6 / 1.2 / 1.8 / 2.1 cm and 0.8 / 1.5 / 2.2 / 2.4 -> 0.7 / 1.1 / 1.8 / 2.0 cm) and the
-            mean speed came nearer the command at 1.0-2.0 m/s (+0.01 to +0.05 m/s).
+            mean speed came nearer the command at 1.0-2.0 m/s (+0.01 to +0.05 m/s). Measured after
+            the decision on the reporting seeds 7000-7099: 90 / 99 / 96 / 80 -> 90 / 99 / 97 / 96.
         f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min: a stance foot
             presses, so its friction and moment limits are never all zero).
         toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m] (default: the MJCF's
