@@ -132,7 +132,8 @@ class ContactLimits:
             median RMS height error of the crossings fell on all eight (0.8 / 1.5 / 2.2 / 2.6 ->
             0.6 / 1.2 / 1.8 / 2.1 cm and 0.8 / 1.5 / 2.2 / 2.4 -> 0.7 / 1.1 / 1.8 / 2.0 cm) and the
             mean speed came nearer the command at 1.0-2.0 m/s (+0.01 to +0.05 m/s). Measured after
-            the decision on the reporting seeds 7000-7099: 90 / 99 / 96 / 80 -> 90 / 99 / 97 / 96.
+            the decision on the reporting seeds 7000-7099: 90 / 99 / 96 / 80 -> 90 / 99 / 97 / 96, and
+            at 2.0 m/s on seeds 10100-10199 81 -> 80 of 100: the crossings do not change.
         f_min_n, f_max_n: normal force bounds of a stance foot [N] (0 < f_min: a stance foot
             presses, so its friction and moment limits are never all zero).
         toe_m, heel_m: line-foot extent ahead of / behind the foot centre [m] (default: the MJCF's
