@@ -10,13 +10,13 @@ crossings and the medians of their ``plan_tracking``. ``afmpc diff A B`` prints 
 
 from __future__ import annotations
 
-import statistics
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from afmpc.errors import AfmpcError
+from afmpc.report import mean_of, median_of
 
 __all__ = [
     "FAILURE_KINDS", "PairedGroup", "failure_kind", "index_runs", "paired", "paired_table", "run_identity",
@@ -89,22 +89,7 @@ class PairedGroup:
     tracking: dict[str, tuple[float | None, float | None]]
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "mode": self.mode, "speed_mps": self.speed_mps, "runs": self.runs,
-            "successes": list(self.successes), "won": self.won, "lost": self.lost,
-            "failures": list(self.failures), "mean_speed_mps": list(self.mean_speed_mps),
-            "tracking": {k: list(v) for k, v in self.tracking.items()},
-        }
-
-
-def _median(values: Iterable[float | None]) -> float | None:
-    vals = [v for v in values if v is not None]
-    return statistics.median(vals) if vals else None
-
-
-def _mean(values: Iterable[float | None]) -> float | None:
-    vals = [v for v in values if v is not None]
-    return statistics.fmean(vals) if vals else None
+        return asdict(self)
 
 
 def _course(record: Mapping[str, Any]):
@@ -137,10 +122,10 @@ def _group(mode, speed, ra: list[Mapping[str, Any]], rb: list[Mapping[str, Any]]
     pairs = list(zip(ra, rb, strict=True))
 
     def tracking(ok: list, name: str) -> float | None:
-        return _median((r.get("plan_tracking") or {}).get(name) for r in ok)
+        return median_of((r.get("plan_tracking") or {}).get(name) for r in ok)
 
     def speed_of(ok: list) -> float | None:
-        return _mean(r.get("avg_speed_mps") for r in ok)
+        return mean_of(r.get("avg_speed_mps") for r in ok)
 
     return PairedGroup(
         mode=str(mode),

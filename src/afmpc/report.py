@@ -28,12 +28,14 @@ def stepping_errors(record: Mapping[str, Any]) -> list[float]:
 
 
 # ---------------------------------------------------------------------------- summary
-def _median(values: Iterable[float | None]) -> float | None:
+def median_of(values: Iterable[float | None]) -> float | None:
+    """Median of the values that are not None (None: none)."""
     values = [v for v in values if v is not None]
     return float(statistics.median(values)) if values else None
 
 
-def _mean(values: Iterable[float | None]) -> float | None:
+def mean_of(values: Iterable[float | None]) -> float | None:
+    """Mean of the values that are not None (None: none)."""
     values = [v for v in values if v is not None]
     return float(statistics.fmean(values)) if values else None
 
@@ -63,16 +65,16 @@ def summarize_mode(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "success_rate": len(ok) / len(records) if records else None,
         "plan_failures": sum(r.get("outcome") == PLAN_FAILED for r in records),
         "errors": sum(r.get("outcome") in (ERROR, CRASHED) for r in records),
-        "stones_reached_fraction_mean": _mean(_fraction(r) for r in with_stones),
+        "stones_reached_fraction_mean": mean_of(_fraction(r) for r in with_stones),
         "stones_reached_total": sum(r["stones_reached"] or 0 for r in records),
         "stepping_stones_total": sum(r.get("stepping_stones") or 0 for r in records),
-        "foothold_error_median_m": _median(errors),
+        "foothold_error_median_m": median_of(errors),
         "footholds_measured": len(errors),
-        "avg_speed_mps_mean": _mean(r["avg_speed_mps"] for r in ok),
+        "avg_speed_mps_mean": mean_of(r["avg_speed_mps"] for r in ok),
         "mpc_rate_hz": {"min": min(rates_min, default=None), "max": max(rates_max, default=None)},
-        "mpc_solve_ms_median": _median(_stat(r, "mpc_solve_ms", "median") for r in records),
-        "wbc_solve_ms_median": _median(_stat(r, "wbc_solve_ms", "median") for r in records),
-        "real_time_factor_median": _median(r.get("real_time_factor") for r in records),
+        "mpc_solve_ms_median": median_of(_stat(r, "mpc_solve_ms", "median") for r in records),
+        "wbc_solve_ms_median": median_of(_stat(r, "wbc_solve_ms", "median") for r in records),
+        "real_time_factor_median": median_of(r.get("real_time_factor") for r in records),
     }
 
 

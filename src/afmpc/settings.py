@@ -36,7 +36,7 @@ import numpy as np
 from afmpc.errors import ConfigError
 
 __all__ = [
-    "Setting", "apply_controller_settings", "apply_settings", "apply_walk_settings", "parse_setting",
+    "Setting", "apply_controller_settings", "apply_settings", "apply_walk_settings", "only", "parse_setting",
     "planner_settings", "split_settings",
 ]
 
@@ -56,9 +56,8 @@ OWN_OPTIONS = {
     "walk.controller": "the controller's own names (no 'walk.')",
     "plan.speed_mps": "--speed",
     "plan.step_to": "--step-to / --no-step-to",
-    "plan.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
-    "mpc.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
-    "wbc.limits": "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)",
+    **dict.fromkeys(("plan.limits", "mpc.limits", "wbc.limits"),
+                    "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)"),
     "controller": "--controller",
     "step_qp.enabled": "--step-qp / --no-step-qp",
     "mpc.srb.inertia_body": "--mpc-inertia",
@@ -106,6 +105,21 @@ def split_settings(
             if root == "limits":
                 out["plan"].append((path, value))
     return out
+
+
+def only(groups: dict[str, list[Setting]], takes: str, command: str) -> dict[str, list[Setting]]:
+    """``groups`` (of :func:`split_settings`) for a command that takes one options object's
+    settings ("controller" or "plan"; ``limits.FIELD`` acts on both); a ConfigError naming the
+    first setting of another."""
+    others = [("walk." + path, value) for path, value in groups["walk"]]
+    if takes != "plan":
+        others += planner_settings(groups)
+    if takes != "controller":
+        others += [(path, value) for path, value in groups["controller"] if not path.startswith("limits.")]
+    if others:
+        whose = {"controller": "the controller's", "plan": "the planner's"}[takes]
+        raise ConfigError(f"setting '{others[0][0]}': afmpc {command} takes {whose} settings only")
+    return groups
 
 
 def planner_settings(groups: dict[str, list[Setting]]) -> list[Setting]:

@@ -31,8 +31,7 @@ def add_settings_option(
     if controller_only:
         text = ("set a field of the controller's options by name, e.g. --set wbc.kp_pos=100,100,200 "
                 "or --set limits.mu=0.4 (the MPC's and the WBC's) (repeatable; the names of "
-                "afmpc.controller_config."
-                "ControllerConfig, as in afmpc walk --help)")
+                "afmpc.controller_config.ControllerConfig, as in afmpc walk --help)")
     elif planner_only:
         text = ("set a field of the planner's options by name, e.g. --set plan.w_speed=20, or its "
                 "contact limits as limits.FIELD, e.g. --set limits.toe_m=0.07 (repeatable; the names "
@@ -44,9 +43,8 @@ def add_settings_option(
                 "(afmpc.controller_config.ControllerConfig: mpc, wbc, swing, step_qp, step_timing, "
                 "liftoff_hold, ...; e.g. --set swing.kd_foot=0,1,1 --set mpc.horizon=12), limits.FIELD "
                 "for the contact limits the planner, the MPC and the WBC share (--set limits.mu=0.4), "
-                "walk.FIELD "
-                "for the run (afmpc.factory.WalkOptions, e.g. walk.swing_samples=5), plan.FIELD for "
-                "the planner (afmpc.trajopt.TrajOptOptions, e.g. plan.w_speed=20). Numbers, "
+                "walk.FIELD for the run (afmpc.factory.WalkOptions, e.g. walk.swing_samples=5), "
+                "plan.FIELD for the planner (afmpc.trajopt.TrajOptOptions, e.g. plan.w_speed=20). Numbers, "
                 "true/false, none, or comma-separated numbers for a tuple; an unknown name or a value "
                 "out of range is refused with the reason. The settings are written to the run's "
                 "records")

@@ -48,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
     from afmpc.cli._runs import write_json
     from afmpc.paired import index_runs, paired, paired_table
 
-    a, b = _records(args.a, "A"), _records(args.b, "B")
-    groups = paired(a, b, repeated="last")
+    (runs_a, old_a), (runs_b, old_b) = (index_runs(_records(path, label), label, "last")
+                                        for path, label in ((args.a, "A"), (args.b, "B")))
+    groups = paired(runs_a.values(), runs_b.values())
     print(f"A: {args.a}\nB: {args.b}")
-    (runs_a, old_a), (runs_b, old_b) = index_runs(a, "A", "last"), index_runs(b, "B", "last")
     for label, runs, other, old in (("A", runs_a, runs_b, old_a), ("B", runs_b, runs_a, old_b)):
         alone = sum(k not in other for k in runs)
         if alone or old:

@@ -46,14 +46,10 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from afmpc.episode import HeightOptions, run_height
-    from afmpc.errors import ConfigError
-    from afmpc.settings import apply_controller_settings, planner_settings, split_settings
+    from afmpc.settings import apply_controller_settings, only, split_settings
     from afmpc.viz import plot_height
 
-    groups = split_settings(args.settings)
-    others = [("walk." + p, v) for p, v in groups["walk"]] + planner_settings(groups)
-    if others:
-        raise ConfigError(f"setting '{others[0][0]}': afmpc height takes the controller's settings only")
+    groups = only(split_settings(args.settings), "controller", "height")
     out = out_dir(args.output)
     controllers = ["mpc", "mpc+wbc"] if args.compare else [args.controller]
     summaries, logs = {}, {}

@@ -53,9 +53,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     # imported here so that 'afmpc --help' does not load CasADi
     from afmpc.contact import ContactLimits
-    from afmpc.errors import ConfigError
     from afmpc.plan import PlanFileError, plot_plan
-    from afmpc.settings import apply_settings, split_settings
+    from afmpc.settings import apply_settings, only, split_settings
     from afmpc.terrain import Terrain
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
 
@@ -70,12 +69,7 @@ def run(args: argparse.Namespace) -> int:
     )
     own = {"limits.mu": "--mu", "plan.runup_steps": "--runup-steps", "plan.goal_steps": "--goal-steps",
            "plan.max_iter": "--max-iter"}
-    groups = split_settings(args.settings, own)
-    others = [("walk." + p, v) for p, v in groups["walk"]]
-    others += [(p, v) for p, v in groups["controller"] if not p.startswith("limits.")]
-    if others:
-        raise ConfigError(f"setting '{others[0][0]}': afmpc plan takes the planner's settings only "
-                          f"(plan.FIELD, limits.FIELD)")
+    groups = only(split_settings(args.settings, own), "plan", "plan")
     plan = plan_trajectory(terrain, apply_settings(options, groups["plan"], "plan."))
     try:
         plan.save(args.output)

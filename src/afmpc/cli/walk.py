@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         ),
         args.settings,
     )
-    planner = planner_settings(split_settings(args.settings))
+    groups = split_settings(args.settings)
+    planner = planner_settings(groups)
     if planner and (mode != "optimized" or args.plan is not None):
         why = f"the {mode} mode makes no plan"
         if args.plan is not None:
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     out = out_dir(args.output)
     plan = None
     if mode == "optimized":
-        plan = _get_plan(args, terrain, out)
+        plan = _get_plan(args, terrain, out, groups["plan"])
     if args.viewer:
         from afmpc.viewer import live_simulation
 
@@ -125,15 +126,16 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summary["success"] else 1
 
 
-def _get_plan(args, terrain, out: Path):
+def _get_plan(args, terrain, out: Path, settings: list):
+    """The plan to track: --plan's file, or one solved with the planner's ``settings``."""
     from afmpc.plan import Plan
-    from afmpc.settings import apply_settings, split_settings
+    from afmpc.settings import apply_settings
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
 
     if args.plan is not None:
         return Plan.load(args.plan)
     options = TrajOptOptions(speed_mps=args.speed, step_to=args.step_to)
-    plan = plan_trajectory(terrain, apply_settings(options, split_settings(args.settings)["plan"], "plan."))
+    plan = plan_trajectory(terrain, apply_settings(options, settings, "plan."))
     plan.save(out / "plan.npz")
     r = plan.report
     periods = " ".join(f"{T:.3f}" for T in plan.step_periods)
