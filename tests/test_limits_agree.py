@@ -18,7 +18,7 @@ from afmpc.mpc import Horizon, Mpc, MpcConfig
 from afmpc.terrain import generate_course
 from afmpc.tracking import PlanReference
 from afmpc.trajopt import LegKinematics, TrajOptOptions, interval_function, plan_trajectory
-from afmpc.trajopt.nlp import G_CONTACT
+from afmpc.trajopt.functions import G_CONTACT
 
 K = KNOTS_PER_STEP
 OPTIONS = TrajOptOptions()

@@ -65,7 +65,7 @@ def slow_plan(plan) -> Plan:
     return replace(
         plan, t=np.r_[0.0, np.cumsum(dt)], dt=dt, x=rng.normal(size=(N + 1, 12)),
         p_foot=rng.normal(size=(N + 1, 2, 3)), q=rng.normal(size=(N + 1, 10)),
-        u=rng.normal(size=(N, 10)), contact=contact, step_knots=knots,
+        u=rng.normal(size=(N, 10)), contact=contact, step_knots=knots, step_swing_knots=knots,
     )
 
 
@@ -96,14 +96,18 @@ def test_per_step_knots_round_trip_and_old_files_load(slow_plan, plan, tmp_path)
     old = tmp_path / "old.npz"
     plan.save(old)
     with np.load(old) as f:
-        data = {k: f[k] for k in f.files if k not in ("step_knots", "report_first_stone_speed_mps",
+        data = {k: f[k] for k in f.files if k not in ("step_knots", "step_swing_knots",
+                                                     "report_first_stone_speed_mps",
                                                      "report_full_speed_stone")}
     np.savez(old, **data)
     legacy = Plan.load(old)
     np.testing.assert_array_equal(legacy.step_knots, [5, 5])
+    np.testing.assert_array_equal(legacy.step_swing_knots, [5, 5])  # and single supports only
     assert np.isnan(legacy.report.first_stone_speed_mps) and legacy.report.full_speed_stone == -1
     with pytest.raises(PlanFileError, match="do not add up"):
         replace(slow_plan, step_knots=np.array([5, 5]))
+    with pytest.raises(PlanFileError, match="step_swing_knots"):
+        replace(slow_plan, step_swing_knots=np.array([5, 13]))
 
 
 def test_step_schedule_and_gait_follow_the_step_knots(slow_plan):

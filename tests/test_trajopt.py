@@ -415,7 +415,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 def test_gravity_moment_option_reaches_the_dynamics(robot, gravity_moment):
     """With ``gravity_moment`` the defect depends on the knot's CoM offset, without it not at all."""
     from afmpc.trajopt import interval_function
-    from afmpc.trajopt.nlp import G_DYNAMICS
+    from afmpc.trajopt.functions import G_DYNAMICS
 
     options = TrajOptOptions(gravity_moment=gravity_moment)
     fn, _, _ = interval_function(

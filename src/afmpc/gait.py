@@ -126,7 +126,7 @@ class GaitSchedule:
         settle_s: float = 0.0,
         settle_dt_s: float = 0.03,
         n_samples: Sequence[int] | None = None,
-        swing_samples: int | None = None,
+        swing_samples: int | Sequence[int] | None = None,
     ) -> GaitSchedule:
         """Alternating single support, one sampling time per step, after an optional settle phase.
 
@@ -138,25 +138,31 @@ class GaitSchedule:
             n_samples: sampling intervals of each step (None: :data:`KNOTS_PER_STEP` each).
             swing_samples: a step of more sampling intervals than this swings in its last
                 ``swing_samples`` only and keeps both feet down before (a double support,
-                ``hold``, of the same dt: the two are one step of the plan); None: every step
-                swings throughout.
+                ``hold``, of the same dt: the two are one step of the plan), one count for
+                every step or one per step; None: every step swings throughout.
         """
-        if swing_samples is not None and swing_samples < 1:
-            raise ConfigError(f"swing_samples must be >= 1, got {swing_samples}")
         if n_samples is None:
             n_samples = [KNOTS_PER_STEP] * len(step_dt_s)
         if len(n_samples) != len(step_dt_s):
             raise ConfigError(f"{len(n_samples)} sample counts for {len(step_dt_s)} steps")
+        if swing_samples is None:
+            swing_samples = [int(n) for n in n_samples]
+        elif isinstance(swing_samples, int):
+            swing_samples = [swing_samples] * len(step_dt_s)
+        if len(swing_samples) != len(step_dt_s):
+            raise ConfigError(f"{len(swing_samples)} swing sample counts for {len(step_dt_s)} steps")
+        if any(n < 1 for n in swing_samples):
+            raise ConfigError(f"swing_samples must be >= 1, got {min(swing_samples)}")
         for i, dt in enumerate(step_dt_s):
             if not DT_MIN_S - _DT_TOL_S <= dt <= DT_MAX_S + _DT_TOL_S:
                 raise ConfigError(f"step {i}: dt {dt:.4f} s outside [{DT_MIN_S}, {DT_MAX_S}] s")
         steps = []
         if settle_s > 0.0:
             steps.append(Step(settle_dt_s, max(1, round(settle_s / settle_dt_s)), BOTH))
-        for i, (dt, n) in enumerate(zip(step_dt_s, n_samples, strict=True)):
+        for i, (dt, n, n_sw) in enumerate(zip(step_dt_s, n_samples, swing_samples, strict=True)):
             stance = (first_stance + i) % 2
             contact = (stance == 0, stance == 1)
-            n_swing = int(n) if swing_samples is None else min(int(n), swing_samples)
+            n_swing = min(int(n), int(n_sw))
             if n_swing < n:
                 steps.append(Step(float(dt), int(n) - n_swing, BOTH, hold=True))
             steps.append(Step(float(dt), n_swing, contact))

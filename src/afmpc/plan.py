@@ -36,6 +36,8 @@ _ARRAY_KEYS = (
 #: Written by :meth:`Plan.save`, optional in :meth:`Plan.load`: files from before per-step knot
 #: counts have none, and every step there has :data:`afmpc.contact.KNOTS_PER_STEP` (n_intervals / S).
 _KNOTS_KEY = "step_knots"
+#: Optional too: files from before planned double supports swing through every step.
+_SWING_KEY = "step_swing_knots"
 _SCALAR_KEYS = ("mass_kg", "speed_mps", "terrain_json")
 FORMAT_VERSION = 1
 
@@ -138,6 +140,8 @@ class Plan:
         report: the solver's report.
         step_knots: (S,) sampling intervals of each step (None: n_intervals / S each, as in the
             plans before per-step counts).
+        step_swing_knots: (S,) the intervals of each step that swing, its last ones; the ones
+            before are a planned double support (None: every step swings throughout).
     """
 
     t: np.ndarray
@@ -157,6 +161,7 @@ class Plan:
     terrain_json: str
     report: SolverReport = field(default_factory=SolverReport)
     step_knots: np.ndarray | None = None
+    step_swing_knots: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.step_knots is None:
@@ -169,6 +174,14 @@ class Plan:
         if self.step_knots.shape != (self.n_steps,) or int(self.step_knots.sum()) != self.n_intervals:
             raise PlanFileError(
                 f"step_knots {self.step_knots.tolist()} do not add up to {self.n_intervals} intervals"
+            )
+        swing = self.step_knots if self.step_swing_knots is None else self.step_swing_knots
+        object.__setattr__(self, "step_swing_knots", np.asarray(swing, np.int64))
+        if self.step_swing_knots.shape != (self.n_steps,) or not (
+            np.all(self.step_swing_knots >= 1) and np.all(self.step_swing_knots <= self.step_knots)
+        ):
+            raise PlanFileError(
+                f"step_swing_knots {self.step_swing_knots.tolist()} must be 1..step_knots per step"
             )
 
     # ------------------------------------------------------------------ sizes
@@ -325,7 +338,7 @@ class Plan:
         np.savez(
             Path(path),
             format_version=np.int64(FORMAT_VERSION),
-            **{k: np.asarray(getattr(self, k)) for k in (*_ARRAY_KEYS, _KNOTS_KEY)},
+            **{k: np.asarray(getattr(self, k)) for k in (*_ARRAY_KEYS, _KNOTS_KEY, _SWING_KEY)},
             mass_kg=np.float64(self.mass_kg),
             speed_mps=np.float64(self.speed_mps),
             terrain_json=np.str_(self.terrain_json),
@@ -381,6 +394,7 @@ class Plan:
             terrain_json=str(data["terrain_json"]),
             report=report,
             step_knots=np.array(data[_KNOTS_KEY]) if _KNOTS_KEY in data else None,
+            step_swing_knots=np.array(data[_SWING_KEY]) if _SWING_KEY in data else None,
         )
 
 

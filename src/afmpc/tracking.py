@@ -292,14 +292,18 @@ class PlanReference(Reference):
 def plan_schedule(
     plan: Plan, settle_s: float = 0.0, settle_dt_s: float = 0.03, swing_samples: int | None = None
 ) -> GaitSchedule:
-    """The plan's gait: one step per planned step, the planned dt, the planned stance feet (with
-    ``swing_samples``, a longer step's first samples in double support: ``GaitSchedule.walking``)."""
+    """The plan's gait: one step per planned step, the planned dt, the planned stance feet, and its
+    planned double supports (``Plan.step_swing_knots``; with ``swing_samples`` too, a longer step's
+    first samples in double support: ``GaitSchedule.walking``)."""
+    swing = [int(n) for n in plan.step_swing_knots]
+    if swing_samples is not None:
+        swing = [min(n, swing_samples) for n in swing]
     return GaitSchedule.walking(
         [float(dt) for dt in plan.step_dt],
         first_stance=int(plan.step_stance[0]),
         settle_s=settle_s,
         settle_dt_s=settle_dt_s,
         n_samples=[int(n) for n in plan.step_knots],
-        swing_samples=swing_samples,
+        swing_samples=swing,
     )
 

@@ -46,7 +46,8 @@ from afmpc.contact import KNOTS_PER_STEP
 from afmpc.trajopt.cache import DEFAULT_CACHE, ProblemCache
 from afmpc.trajopt.feasibility import check_platforms, step_violation
 from afmpc.trajopt.footsteps import FootstepSelection, SpeedProfile, select_footsteps, speed_profile
-from afmpc.trajopt.nlp import TrajOptProblem, interval_function, knot_function
+from afmpc.trajopt.functions import interval_function, knot_function, support_function
+from afmpc.trajopt.nlp import TrajOptProblem
 from afmpc.trajopt.options import GaitLayout, TrajOptOptions
 from afmpc.trajopt.planner import build_problem, gait_layout, plan_trajectory
 from afmpc.trajopt.symbolic import (
@@ -80,4 +81,5 @@ __all__ = [
     "select_footsteps",
     "speed_profile",
     "step_violation",
+    "support_function",
 ]

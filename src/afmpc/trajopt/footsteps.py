@@ -258,5 +258,6 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     periods = np.clip(np.diff(times), *o.step_period_range_s)
     stones = tuple(stones)
     knots = tuple(knots_for_period(T) for T in periods)
-    layout = GaitLayout(stones, knots, len(terrain.stones), o.first_stance_leg)
+    swing = None if o.max_swing_knots is None else tuple(min(k, o.max_swing_knots) for k in knots)
+    layout = GaitLayout(stones, knots, len(terrain.stones), o.first_stance_leg, swing)
     return FootstepSelection(layout, x_arr, periods, profile)

@@ -59,10 +59,10 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain, selection: Footstep
         sw = 1 - s
         stance = P[l] if l > 0 else feet0[s]
         target = P[l + 1]
-        K = int(knots[l])
+        K, D = int(knots[l]), lay.double_knots(l)
         for j in range(K + 1):
             k = start[l] + j
-            r = j / K
+            r = max(j - D, 0) / (K - D)
             p_foot[k, s] = stance
             arc = (1 - r) * prev[sw] + r * target
             arc[2] += 4 * o.swing_height_m * r * (1 - r)
@@ -74,6 +74,9 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain, selection: Footstep
         s = lay.stance_leg(l)
         weight = -problem.params.mass_kg * problem.params.gravity[2]
         u[start[l] : start[l + 1], force_index(s)] = [0.0, 0.0, weight]
+        D = lay.double_knots(l)  # a double support shares the weight
+        u[start[l] : start[l] + D, force_index(s)] = [0.0, 0.0, 0.5 * weight]
+        u[start[l] : start[l] + D, force_index(1 - s)] = [0.0, 0.0, 0.5 * weight]
     q = np.tile(problem.model.nominal_q(), (N + 1, 1))
     for k in range(N + 1):
         for n in range(2):

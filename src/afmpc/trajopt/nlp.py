@@ -1,8 +1,8 @@
 """The NLP of eq. 4-6 for one gait layout: decision variables, constraints, bounds, IPOPT.
 
 Multiple shooting with CasADi (exact derivatives), solved by IPOPT + MUMPS. The constraints per
-knot (:func:`knot_function`) and per interval (:func:`interval_function`) are SX functions that
-tests evaluate on their own; :class:`TrajOptProblem` maps them over the horizon as blocks of an MX
+knot, per interval and per second supporting foot are the SX functions of
+:mod:`afmpc.trajopt.functions`; :class:`TrajOptProblem` maps them over the horizon as blocks of an MX
 graph whose derivatives are assembled block by block (:mod:`afmpc.trajopt.blocks`). Everything
 that depends on the course (start state, foothold bounds, platform heights) enters as variable
 bounds or parameters, so one built problem serves every course with the same layout.
@@ -16,139 +16,28 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from afmpc.contact import DT_MAX_S, DT_MIN_S, INF, KNOTS_PER_STEP, N_ROWS
+from afmpc.contact import DT_MAX_S, DT_MIN_S
 from afmpc.dynamics import NU, NX, OMEGA, P_C, THETA, V_C, SrbParams, force_index, moment_index
 from afmpc.errors import ConfigError, SolverError
-from afmpc.model import L_SELECT, LEGS, RobotModel
+from afmpc.model import RobotModel
 from afmpc.plan import Plan, SolverReport
 from afmpc.terrain import Terrain
 from afmpc.trajopt.blocks import Block, BlockDerivatives
 from afmpc.trajopt.footsteps import FootstepSelection, select_footsteps
+from afmpc.trajopt.functions import (
+    interval_block,
+    interval_function,
+    knot_block,
+    knot_function,
+    period_block,
+    policy_block,
+    support_block,
+    support_function,
+)
 from afmpc.trajopt.guess import initial_guess
 from afmpc.trajopt.options import GaitLayout, TrajOptOptions
 from afmpc.trajopt.plan_building import to_plan
-from afmpc.trajopt.symbolic import LegKinematics, contact_rows, discrete_step, rot_sx
-
-#: Rows of :func:`interval_function`'s constraint vector: the dynamics defect, the stance foot's
-#: contact rows (``ContactLimits.rows``) and its leg's joint torques.
-G_DYNAMICS = slice(0, NX)
-G_CONTACT = slice(NX, NX + N_ROWS)
-G_TORQUE = slice(NX + N_ROWS, NX + N_ROWS + 5)
-
-
-def knot_function(
-    legs: tuple[LegKinematics, LegKinematics], options: TrajOptOptions, mass_kg: float
-) -> ca.Function:
-    """Per knot (x, p_feet, q, y_ref, z_ref, v_ref) -> (kinematics residuals of eq. 6e (10), the
-    state's cost terms, both hips (6), the whole CoM's offset from p_c (3) [m])."""
-    o = options
-    x, pf, q = ca.SX.sym("x", NX), ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10)
-    y_ref, z_ref, v_ref = ca.SX.sym("y_ref"), ca.SX.sym("z_ref"), ca.SX.sym("v_ref")
-    g, hips = [], []
-    com_moment = ca.SX.zeros(3)
-    for n in range(2):
-        p_sole, axis, p_hip, _, _, leg_moment = legs[n].function(x[THETA], x[P_C], q[5 * n : 5 * n + 5])
-        # the joints put the sole at the foot position, the foot level and heading +x
-        g += [p_sole - pf[3 * n : 3 * n + 3], axis[1:3]]
-        hips.append(p_hip)
-        com_moment += leg_moment
-    v = x[V_C]
-    cost = (
-        o.w_speed * (v[0] - v_ref) ** 2
-        + o.w_attitude * ca.sumsqr(x[THETA])
-        + o.w_lateral_speed * v[1] ** 2
-        + o.w_vertical_speed * v[2] ** 2
-        + o.w_omega * ca.sumsqr(x[OMEGA])
-        + o.w_lateral_position * (x[P_C][1] - y_ref) ** 2
-        + o.w_height * (x[P_C][2] - z_ref) ** 2
-    )
-    return ca.Function(
-        "knot",
-        [x, pf, q, y_ref, z_ref, v_ref],
-        [ca.vertcat(*g), cost, ca.vertcat(*hips), com_moment / mass_kg],
-    )
-
-
-def interval_function(
-    leg: LegKinematics,
-    tau_max: np.ndarray,
-    params: SrbParams,
-    options: TrajOptOptions,
-    on_stone: bool = False,
-) -> tuple[ca.Function, np.ndarray, np.ndarray]:
-    """Per interval with stance foot ``leg.leg``: (x, x_next, p_feet, q, u, dt, com_offset) ->
-    (g, cost) and the bounds (lo, hi) of g: rows ``G_DYNAMICS`` the dynamics defect (12),
-    ``G_CONTACT`` ``options.limits.rows(cop)`` on the stance foot's [F, M_y, M_z] with
-    ``limits.bounds()``, ``G_TORQUE`` the stance leg's joint torques (eq. 6f) within ``tau_max`` (5,).
-
-    The centre-of-pressure range ``cop`` is ``limits.cop_interval()`` on a platform and
-    ``options.stone_cop()`` ``on_stone`` (the foot's middle on the nominal stone's centre), where
-    the moment cost is taken about the stone's centre. ``com_offset`` (3) enters the dynamics only
-    with ``options.gravity_moment``.
-    """
-    o, s, lim = options, leg.leg, options.limits
-    cop, d_ref = (o.stone_cop(), o.stone_offset_m) if on_stone else (lim.cop_interval(), 0.0)
-    x, x_next = ca.SX.sym("x", NX), ca.SX.sym("x_next", NX)
-    pf, q, u, dt = ca.SX.sym("p_feet", 6), ca.SX.sym("q", 10), ca.SX.sym("u", NU), ca.SX.sym("dt")
-    r = ca.SX.sym("com_offset", 3)
-    f, m = u[force_index(s)], u[moment_index(s)]
-    _, _, _, J_lin, J_ang, _ = leg.function(x[THETA], x[P_C], q[5 * s : 5 * s + 5])
-    Lw = rot_sx(2, x[THETA][2]) @ ca.DM(L_SELECT)
-    tau = J_lin.T @ f + J_ang.T @ (Lw @ m)
-    com_offset = r if o.gravity_moment else None
-    g = ca.vertcat(
-        # eq. 1-3 discretized with this interval's dt (multiple-shooting defect)
-        x_next - discrete_step(x, u, pf, dt, params, com_offset),
-        contact_rows(lim, cop, ca.vertcat(f, m)),
-        tau,
-    )
-    row_lo, row_hi = lim.bounds()
-    # ContactLimits.bounds() says "no bound" with INF (finite, for the QP solvers): IPOPT gets inf
-    row_lo, row_hi = np.where(row_lo <= -INF, -np.inf, row_lo), np.where(row_hi >= INF, np.inf, row_hi)
-    lo = np.r_[np.zeros(NX), row_lo, -tau_max]
-    hi = np.r_[np.zeros(NX), row_hi, tau_max]
-    # M_y + d_ref F_z: the pitching moment about the point d_ref (the stone's centre on a stone)
-    cost = o.w_force * ca.sumsqr(f) + o.w_moment * ((m[0] + d_ref * f[2]) ** 2 + m[1] ** 2)
-    name = f"interval_{LEGS[s]}" + ("_stone" if on_stone else "")
-    fn = ca.Function(name, [x, x_next, pf, q, u, dt, r], [g, cost])
-    return fn, lo, hi
-
-
-def _knot_block(knot: ca.Function) -> ca.Function:
-    """Block of a knot: z = [x, p_feet, q], params [y_ref, z_ref, v_ref] -> (kinematics rows, cost)."""
-    z, p = ca.SX.sym("z", NX + 16), ca.SX.sym("p", 3)
-    g, cost, _, _ = knot(z[:NX], z[NX : NX + 6], z[NX + 6 :], p[0], p[1], p[2])
-    return ca.Function("knot_block", [z, p], [g, cost])
-
-
-def _interval_block(fn: ca.Function, knot: ca.Function, gravity_moment: bool) -> ca.Function:
-    """Block of an interval: z = [x, x_next, p_feet, q, u, dt], no params -> (rows, cost); the
-    whole CoM's offset (used only with ``gravity_moment``) from the knot's kinematics."""
-    z, p = ca.SX.sym("z", 2 * NX + 16 + NU + 1), ca.SX.sym("p", 0)
-    x, x_next, pf, q = z[:NX], z[NX : 2 * NX], z[2 * NX : 2 * NX + 6], z[2 * NX + 6 : 2 * NX + 16]
-    u, dt = z[2 * NX + 16 : 2 * NX + 16 + NU], z[-1]
-    r = knot(x, pf, q, 0.0, 0.0, 0.0)[3] if gravity_moment else ca.SX.zeros(3)
-    g, cost = fn(x, x_next, pf, q, u, dt, r)
-    return ca.Function(f"{fn.name()}_block", [z, p], [g, cost])
-
-
-def _period_block(weight: float) -> ca.Function:
-    """Block of two consecutive steps: z = [dt_prev, dt], params [K_prev, K] -> (no rows, the cost
-    of the period's change)."""
-    z, p = ca.SX.sym("z", 2), ca.SX.sym("p", 2)
-    cost = weight * ((p[1] * z[1] - p[0] * z[0]) / KNOTS_PER_STEP) ** 2
-    return ca.Function("period_block", [z, p], [ca.SX(0, 1), cost])
-
-
-def _policy_block(knot: ca.Function) -> ca.Function:
-    """Block of eq. 6g at a touchdown: z = [stance foot (x, y), x, q, dt of the stance step],
-    params [K of the stance step, stance leg] -> (residual p_foot - p_hip - T/2 v (2), no cost)."""
-    z, p = ca.SX.sym("z", 2 + NX + 10 + 1), ca.SX.sym("p", 2)
-    x, q, dt = z[2 : 2 + NX], z[2 + NX : 2 + NX + 10], z[-1]
-    hips = knot(x, ca.SX.zeros(6), q, 0.0, 0.0, 0.0)[2]
-    p_hip = (1 - p[1]) * hips[0:2] + p[1] * hips[3:5]  # the stance leg's (p[1] is 0 or 1)
-    t_stance = p[0] * dt
-    return ca.Function("policy_block", [z, p], [z[0:2] - p_hip - (t_stance / 2) * x[9:11], ca.SX(1, 1)])
+from afmpc.trajopt.symbolic import LegKinematics
 
 
 @dataclass
@@ -260,7 +149,7 @@ class TrajOptProblem:
 
         knot = knot_function(self.legs, o, self.params.mass_kg)
         knot_params = ca.vertcat(ca.repmat(ref[0], 1, N + 1), ref[1 : N + 2].T, ref[N + 2 :].T)
-        g_knot, c_knot = block(_knot_block(knot), np.vstack([x_i, pf_i, q_i]), knot_params)
+        g_knot, c_knot = block(knot_block(knot), np.vstack([x_i, pf_i, q_i]), knot_params)
         add(g_knot, 0.0, 0.0)
         cost = ca.sum2(c_knot)
 
@@ -274,35 +163,54 @@ class TrajOptProblem:
             fn, lo, hi = self.interval_function(s, on_stone)
             z = np.vstack([x_i[:, cols], x_i[:, cols + 1], pf_i[:, cols], q_i[:, cols], u_i[:, cols],
                            dt_i[np.asarray(step_of)[cols]][None, :]])
-            g_int, c_int = block(_interval_block(fn, knot, o.gravity_moment), z, ca.MX(0, cols.size))
+            g_int, c_int = block(interval_block(fn, knot, o.gravity_moment), z, ca.MX(0, cols.size))
             add(g_int, np.tile(lo, cols.size), np.tile(hi, cols.size))
             cost += ca.sum2(c_int)
+
+        # a double support's second foot (the one that lifts off later in the step, on P_{l-1})
+        double = [(k, l) for k, l in enumerate(step_of) if k - lay.step_start(l) < lay.double_knots(l)]
+        for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
+            cols = np.array([
+                k for k, l in double
+                if 1 - lay.stance_leg(l) == s and (l > 0 and lay.foothold_kind(l - 1) == "stone") == on_stone
+            ], dtype=int)
+            if not cols.size:
+                continue
+            fn, lo, hi = support_function(self.legs[s], self.model.tau_max[5 * s : 5 * s + 5], o, on_stone)
+            z = np.vstack([x_i[:, cols], q_i[:, cols], u_i[:, cols]])
+            g_sup, c_sup = block(support_block(fn), z, ca.MX(0, cols.size))
+            add(g_sup, np.tile(lo, cols.size), np.tile(hi, cols.size))
+            cost += ca.sum2(c_sup)
 
         if S > 1:  # the period's change from step to step
             K = np.asarray(lay.knots, float)
             _, c_period = block(
-                _period_block(o.w_period_change), np.vstack([dt_i[:-1], dt_i[1:]]),
+                period_block(o.w_period_change), np.vstack([dt_i[:-1], dt_i[1:]]),
                 ca.MX(ca.DM(np.vstack([K[:-1], K[1:]]))),
             )
             cost += ca.sum2(c_period)
 
-        # the stance foot stays put; the swing foot follows a fixed-shape arc from lift-off (knot k0)
-        # to touchdown: linear rows, built on an SX copy of w for their constant Jacobian
+        # the stance foot stays put; the other stays put through the double support, then follows
+        # a fixed-shape arc from lift-off (knot k0 + D_l) to touchdown: linear rows, built on an SX
+        # copy of w for their constant Jacobian
         w_sx = ca.SX.sym("w", idx.size)
         PF = ca.reshape(w_sx[idx.p_foot : idx.q], 6, N + 1)
         linear = []
         for l in range(S):
             s = lay.stance_leg(l)
             sw = 1 - s
-            k0, K_l = lay.step_start(l), lay.knots[l]
+            k0, K_l, D_l = lay.step_start(l), lay.knots[l], lay.double_knots(l)
             ks = range(k0 + 1, k0 + K_l + 1)
             linear.append(ca.vec(PF[3 * s : 3 * s + 3, ks] - ca.repmat(PF[3 * s : 3 * s + 3, k0], 1, K_l)))
             p_lo = PF[3 * sw : 3 * sw + 3, k0]
             p_td = PF[3 * sw : 3 * sw + 3, k0 + K_l]
-            for j in range(1, K_l):
-                r = j / K_l
+            for j in range(1, D_l + 1):
+                linear.append(PF[3 * sw : 3 * sw + 3, k0 + j] - p_lo)
+            n_swing = K_l - D_l
+            for j in range(1, n_swing):
+                r = j / n_swing
                 lift = ca.DM([0.0, 0.0, 4 * o.swing_height_m * r * (1 - r)])
-                linear.append(PF[3 * sw : 3 * sw + 3, k0 + j] - ((1 - r) * p_lo + r * p_td + lift))
+                linear.append(PF[3 * sw : 3 * sw + 3, k0 + D_l + j] - ((1 - r) * p_lo + r * p_td + lift))
         linear = ca.vertcat(*linear)
         A = ca.Function("A", [w_sx], [ca.jacobian(linear, w_sx)])(np.zeros(idx.size))
         b = -np.asarray(ca.Function("b", [w_sx], [linear])(np.zeros(idx.size))).ravel()
@@ -319,8 +227,13 @@ class TrajOptProblem:
         stance_step = np.minimum(touchdowns, S - 1)
         z = np.vstack([pf_i[3 * leg, k_td], pf_i[3 * leg + 1, k_td], x_i[:, k_td], q_i[:, k_td],
                        dt_i[stance_step][None, :]])
-        params = ca.MX(ca.DM(np.vstack([np.asarray(lay.knots, float)[stance_step], leg])))
-        g_policy, _ = block(_policy_block(knot), z, params)
+        # T of 6g: the foot's whole contact, its step and the next step's double support (with
+        # that step's dt taken as this one's), so that the CoM passes it at mid-contact
+        contact_knots = np.array(
+            [lay.knots[m] + lay.double_knots(l + 1) for l, m in zip(touchdowns, stance_step, strict=True)]
+        )
+        params = ca.MX(ca.DM(np.vstack([contact_knots.astype(float), leg])))
+        g_policy, _ = block(policy_block(knot), z, params)
         tol = o.platform_policy_tolerance_m
         on_stone = np.array([lay.foothold_kind(l) == "stone" for l in touchdowns])
         # a foot landing beside the stance foot on its stone (step-to) follows 6g sideways only:
@@ -440,9 +353,11 @@ class TrajOptProblem:
         u_hi = np.zeros((N, NU))
         for l in range(S):
             s = lay.stance_leg(l)
-            rows = slice(lay.step_start(l), lay.step_start(l + 1))
-            for cols in (force_index(s), moment_index(s)):
-                u_lo[rows, cols], u_hi[rows, cols] = -inf, inf
+            k0 = lay.step_start(l)
+            double = slice(k0, k0 + lay.double_knots(l))
+            for n, rows in ((s, slice(k0, lay.step_start(l + 1))), (1 - s, double)):
+                for cols in (force_index(n), moment_index(n)):
+                    u_lo[rows, cols], u_hi[rows, cols] = -inf, inf
         dt_lo = np.full(S, DT_MIN_S)
         dt_hi = np.full(S, DT_MAX_S)
         lbx = idx.pack(x_lo, pf_lo, q_lo, u_lo, dt_lo)

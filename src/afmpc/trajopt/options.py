@@ -129,6 +129,21 @@ class TrajOptOptions:
     remain: a calf or thigh on a stone as the CoM stalls behind a stance foot and falls back). It
     changes no layout at 1.0, 1.5 or 2.0 m/s (0 of 100 courses each, seeds 7000-7099: a check of
     the rule, not a decision; at 1.0 m/s seeds 9460-9474 walked the same with it, 12/15)."""
+    max_swing_knots: int | None = None
+    """A step of more knots than this swings in its last ``max_swing_knots`` only and stands on
+    both feet before (a planned double support, :class:`GaitLayout`): the CoM moves on between two
+    footholds with the centre of pressure anywhere between them, instead of passing over one point
+    foot in a long single support. None: single supports only (the paper's gait). The controller
+    follows the plan's double supports (``Plan.step_swing_knots``, held steps of the gait).
+
+    Off by default: on decision seeds 10200-10259 (start platforms 0.6-1.6 m) 5 crossed 55/60 at
+    0.5 m/s as without it (won 1, lost 1; 0.62 m/s against 0.65) and 60/60 at 1.0 m/s: with
+    ``step_to`` the slow steps are step-tos of 0.25-0.35 s, so the double supports are 1-2 knots.
+    Without ``step_to`` and with ``max_step_period_s`` 0.8 (one step a stone, double supports of
+    4-10 knots) it crossed 5/60 at 0.5 m/s (35 tilted, mostly sideways, 12 too low). Seed 10201:
+    a foot that landed on a stone 4.5 cm above its nominal height in a planned double support
+    took little of its planned load, its contact flickering for 0.6 s (a held step's stance is
+    the measured contact), while the CoM drifted sideways until the step QP crossed the feet."""
     w_speed: float = 1.0
     w_force: float = 1e-5
     w_moment: float = 1e-3
@@ -207,14 +222,16 @@ class TrajOptOptions:
             raise bad("max_angle_rad", "<= 1.0 (the model assumes small angles)")
         if self.speed_tolerance >= 1.0:
             raise bad("speed_tolerance", "< 1")
-        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter"):
+        for name in ("runup_steps", "min_runup_steps", "goal_steps", "max_iter", "max_swing_knots"):
             value = getattr(self, name)
-            if value is None and name == "runup_steps":
+            if value is None and name in ("runup_steps", "max_swing_knots"):
                 continue
             if not isinstance(value, int):
                 raise bad(name, "an integer")
         if self.runup_steps is not None and self.runup_steps < 1:
             raise bad("runup_steps", ">= 1 or None")
+        if self.max_swing_knots is not None and self.max_swing_knots < 1:
+            raise bad("max_swing_knots", ">= 1 or None")
         if self.min_runup_steps < 1:
             raise bad("min_runup_steps", ">= 1")
         if self.goal_steps < 1:
@@ -236,16 +253,27 @@ class GaitLayout:
     A stone that repeats carries two footholds: a step-to (the second foot lands beside the first)
     or the two ends of a long stone (both pinned to its centre by the NLP's foothold bounds, so
     both are treated as side by side).
+
+    ``swing_knots[l]`` of step l's intervals swing (its last ones); the ``knots[l] -
+    swing_knots[l]`` before are a double support: the foot that lifts off in step l stays on
+    P_{l-1} and carries load beside the stance foot. None: every step swings throughout (single
+    supports only, the paper's gait).
     """
 
     stones: tuple[int, ...]
     knots: tuple[int, ...]
     n_terrain_stones: int
     first_stance_leg: int = 0
+    swing_knots: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if len(self.stones) != len(self.knots) + 1 or not self.knots:
             raise ValueError(f"{len(self.stones)} footholds for {len(self.knots)} steps")
+        if self.swing_knots is not None and (
+            len(self.swing_knots) != len(self.knots)
+            or any(not 1 <= n <= k for n, k in zip(self.swing_knots, self.knots, strict=True))
+        ):
+            raise ValueError(f"swing knots {self.swing_knots} must be 1..K_l of the knots {self.knots}")
         if list(self.stones) != sorted(self.stones) or self.stones[0] != 0:
             raise ValueError(f"footholds' stones must start on the platform and go forward: {self.stones}")
 
@@ -265,6 +293,12 @@ class GaitLayout:
     @property
     def n_goal(self) -> int:
         return self.stones.count(self.n_terrain_stones - 1)
+
+    def double_knots(self, l: int) -> int:
+        """Double-support intervals at the start of step l (0 for l = S, the final touchdown)."""
+        if self.swing_knots is None or l >= self.n_steps:
+            return 0
+        return self.knots[l] - self.swing_knots[l]
 
     def step_start(self, l: int) -> int:
         """Knot at which step l starts (l = S: the final touchdown)."""

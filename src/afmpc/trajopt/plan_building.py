@@ -32,7 +32,9 @@ def to_plan(
     t = lay.knot_times(v["step_dt"])
     contact = np.zeros((N + 1, 2), dtype=np.int8)
     for l in range(S):
-        contact[lay.step_start(l) : lay.step_start(l + 1), lay.stance_leg(l)] = 1
+        k0 = lay.step_start(l)
+        contact[k0 : lay.step_start(l + 1), lay.stance_leg(l)] = 1
+        contact[k0 : k0 + lay.double_knots(l), 1 - lay.stance_leg(l)] = 1
     contact[N, lay.stance_leg(S)] = 1
     first = next((j for j in range(S + 1) if lay.foothold_kind(j) == "stone"), None)
     first_speed = float(v["x"][lay.step_start(first), 9]) if first is not None else float("nan")
@@ -61,5 +63,6 @@ def to_plan(
         terrain_json=json.dumps(course.to_dict()),
         report=report,
         step_knots=np.array(lay.knots, dtype=np.int64),
+        step_swing_knots=np.array([K - lay.double_knots(l) for l, K in enumerate(lay.knots)], dtype=np.int64),
     )
 
