@@ -3,8 +3,6 @@ run-up count, knots per step, and the one-line error naming the stone (no solver
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -89,20 +87,50 @@ def test_slow_steps_get_more_knots_with_dt_in_bounds():
 
 @pytest.mark.parametrize("speed", [0.5, 1.5])
 def test_runup_count_follows_the_platform_length_and_the_speed(speed):
+    """Run-up touchdowns on the platform's usable part at most T_run = 5 DT_MAX_S apart in the
+    profile's time, as few as that allows (at least min_runup_steps); the step off the platform
+    takes the profile's time from its foothold to the first stone."""
     o = TrajOptOptions(speed_mps=speed)
+    t_run = KNOTS_PER_STEP * DT_MAX_S
     counts = []
     for start_m in (0.8, 1.2, 1.6, 2.4):
-        sel = select_footsteps(course(equal_gaps(0.22, start_m=start_m), start_m=start_m), o, H)
-        counts.append(sel.layout.n_runup)
-        # the rule: ceil(t_D / T_run) - 1 with t_D the profile's time to the first stone
-        first = sel.foothold_x[sel.layout.n_runup + 1]
-        t_d = sel.profile.time_at(first)
-        t_run = KNOTS_PER_STEP * DT_MAX_S
-        assert sel.layout.n_runup == max(o.min_runup_steps, math.ceil(t_d / t_run - 1e-9) - 1)
+        terrain = course(equal_gaps(0.22, start_m=start_m), start_m=start_m)
+        sel = select_footsteps(terrain, o, H)
+        n = sel.layout.n_runup
+        counts.append(n)
+        edge = o.limits.foot_range(terrain.start.x_min, terrain.start.x_max, o.foot_margin_m)[1]
+        assert np.all(sel.foothold_x[: n + 1] <= edge + 1e-9)
+        t = [sel.profile.time_at(x) for x in sel.foothold_x[: n + 2]]
+        assert np.all(np.diff(t[: n + 1]) <= t_run + 1e-9)
+        # one touchdown fewer would need a run-up step longer than T_run
+        if sel.foothold_x[n] < edge - 1e-9:  # equal times up to the first stone
+            minimal = t[n + 1] / n > t_run - 1e-9
+        else:  # equal times up to the edge, then the step off it
+            minimal = n == 1 or t[n] / (n - 1) > t_run - 1e-9
+        assert n == o.min_runup_steps or minimal
+        assert sel.periods_s[n] == pytest.approx(min(t[n + 1] - t[n], o.max_step_period_s))
+        assert sel.layout.knots[n] == knots_for_period(sel.periods_s[n])
     assert counts == sorted(counts) and counts[-1] > counts[0]
     if speed == 0.5:  # slower: longer to cross the same platform, so more run-up steps
         fast = select_footsteps(course(equal_gaps(0.22)), TrajOptOptions(speed_mps=1.5), H)
         assert counts[2] > fast.layout.n_runup
+
+
+def test_a_slow_step_off_the_platform_leaves_from_its_edge():
+    """At 0.5 m/s a first stone 0.3 m past the platform's usable front edge takes about 0.6 s: the
+    last run-up touchdown is at the edge and the step off it gets the knots of the longest single
+    support (10), not the run-up's 5 (which made the plan reach the stone at twice the command)."""
+    o = TrajOptOptions(speed_mps=0.5)
+    start_m = 1.0
+    terrain = course(equal_gaps(0.22, start_m=start_m), start_m=start_m)
+    edge = o.limits.foot_range(terrain.start.x_min, terrain.start.x_max, o.foot_margin_m)[1]
+    xs = [edge + 0.3 + o.stone_offset_m + 0.22 * i for i in range(4)]
+    terrain = course(xs, start_m=start_m)
+    sel = select_footsteps(terrain, o, H)
+    n = sel.layout.n_runup
+    assert sel.foothold_x[n] == pytest.approx(edge)
+    assert sel.layout.knots[n] == knots_for_period(MAX_STEP_PERIOD_S) == 10
+    assert all(k == KNOTS_PER_STEP for k in sel.layout.knots[:n])
 
 
 def test_no_feasible_sequence_names_the_stone():

@@ -44,6 +44,10 @@ class ControllerConfig:
             to the side); the paper's model has massless legs.
         touchdown_phase: a scheduled stance foot counts as in contact before it touches only
             after this fraction of its stance (late touchdown keeps it descending until then).
+            Before that fraction (and in a held step) the contact is read every tick. Measured
+            and not kept (decision seeds 10200-10259, 0.5 / 1.0 / 2.0 m/s): a touchdown that
+            holds until the foot's scheduled lift-off, so that a foot that loses and regains
+            contact stays a stance foot for the WBC: 54 / 60 / 54 -> 52 / 59 / 53 of 60.
         step_timing: online step timing (:class:`StepTiming`).
         step_qp: step timing and footholds by one QP per sample (:class:`StepQp`); when enabled it
             replaces ``step_timing`` and the reference's foothold correction.

@@ -21,6 +21,18 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   1.5 m/s). Run-up steps at the stones' rhythm instead (0.3-0.4 s at 0.5 m/s) started from rest in
   single support with a lateral fall the robot did not follow: on seeds 6000-6009 at 0.5 m/s all
   10 fell on the start platform at 0.9 s; with 0.25 s steps seed 6000 walked the platform.
+  The touchdowns lie where the profile is at equal times. Where the last of them would lie beyond
+  the platform's usable front edge (a first stone far from the platform at a slow speed), they
+  are spread at equal times up to the edge instead (``ceil(t_E / T_run)``, t_E the profile's time
+  there) and the step off the platform leaves from the edge: its period is the profile's time
+  from there, with the knots of that period. Before, the NLP had to hold that foothold at the
+  edge while the step kept the run-up's 5 knots (at most 0.25 s for 0.2-0.35 m at 0.5 m/s).
+  Decision seeds 10200-10259 (platforms 0.6-1.6 m): crossed 55 -> 54 of 60 at 0.5 m/s (won 1,
+  lost 2) and 60 -> 60 at 1.0 m/s, the median landing foot pitch 0.149 -> 0.110 and 0.106 ->
+  0.101 rad. It changes every layout at 0.5 m/s, 62 of 100 at 1.0 m/s and 3 of 100 at 1.5 and
+  2.0 m/s (seeds 7000-7099). The plan still reaches the first stone at 0.5-1.0 m/s for a 0.5 m/s
+  command (median 0.70, against 0.72): a 0.3 m single support over one point foot touches down
+  at least omega L / 2 = 0.8 m/s fast whatever its period.
 * Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
   stays in [DT_MIN_S, DT_MAX_S] with one dt per step. That leaves a step little room to grow
   (its dt is near DT_MAX_S), and at 0.5 m/s the plans cross the stones at 0.54-0.58 m/s (seeds
@@ -213,6 +225,29 @@ def _select_stones(
     return path[::-1]
 
 
+def _runup_times(
+    terrain: Terrain, options: TrajOptOptions, profile: SpeedProfile, first_x: float
+) -> list[float]:
+    """Profile times of the initial stance and the run-up touchdowns (module doc): equal times up
+    to the first selected foothold past the platform (at ``first_x``); where the last of them would
+    lie beyond the platform's usable front edge, equal times up to the edge instead, and the step
+    off the platform leaves from the edge (its period the profile's time from there)."""
+    o = options
+    t_run = KNOTS_PER_STEP * DT_MAX_S
+    t_first = profile.time_at(first_x)
+    if o.runup_steps is not None:
+        n_runup = o.runup_steps
+    else:
+        n_runup = max(o.min_runup_steps, math.ceil(t_first / t_run - 1e-9) - 1)
+    edge = o.limits.foot_range(terrain.start.x_min, terrain.start.x_max, o.foot_margin_m)[1]
+    t_edge = profile.time_at(edge)
+    if t_first * n_runup / (n_runup + 1) <= t_edge + 1e-9:
+        return [t_first * j / (n_runup + 1) for j in range(n_runup + 1)]
+    if o.runup_steps is None:
+        n_runup = max(o.min_runup_steps, math.ceil(t_edge / t_run - 1e-9))
+    return [t_edge * j / n_runup for j in range(n_runup + 1)]
+
+
 def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: float) -> FootstepSelection:
     """Stones, run-up, goal steps and knots for a (nominal) course; see the module doc.
 
@@ -227,17 +262,10 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
     goal_rear, goal_front = o.limits.foot_range(terrain.goal.x_min, terrain.goal.x_max, o.foot_margin_m)
     stone_x = [x for _, x, _ in chosen]
     first_x = stone_x[0] if stone_x else goal_rear
-    t_run = KNOTS_PER_STEP * DT_MAX_S
-    t_first = profile.time_at(first_x)
-    if o.runup_steps is not None:
-        n_runup = o.runup_steps
-    else:
-        n_runup = max(o.min_runup_steps, math.ceil(t_first / t_run - 1e-9) - 1)
-    # run-up footholds where the profile is at equal times, then the stones, then the goal steps
-    runup_x = [profile.position_at_time(t_first * j / (n_runup + 1)) for j in range(n_runup + 1)]
-    x = list(runup_x)
+    times = _runup_times(terrain, o, profile, first_x)
+    x = [profile.position_at_time(t) for t in times]
     times = [profile.time_at(xi) for xi in x]
-    stones = [0] * (n_runup + 1)
+    stones = [0] * len(x)
     for stone, xs, both in chosen:
         t = profile.time_at(xs)
         if both:  # the first foot lands halfway through the body's passage, the second beside it
@@ -249,7 +277,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
         stones.append(stone)
     last = x[-1]
     v_goal = profile.speed_at(goal_rear)
-    goal_len = min(v_goal * t_run, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
+    goal_len = min(v_goal * KNOTS_PER_STEP * DT_MAX_S, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
     goal_x = [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
     x += goal_x
     times += [profile.time_at(xi) for xi in goal_x]

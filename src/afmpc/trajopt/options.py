@@ -143,7 +143,14 @@ class TrajOptOptions:
     4-10 knots) it crossed 5/60 at 0.5 m/s (35 tilted, mostly sideways, 12 too low). Seed 10201:
     a foot that landed on a stone 4.5 cm above its nominal height in a planned double support
     took little of its planned load, its contact flickering for 0.6 s (a held step's stance is
-    the measured contact), while the CoM drifted sideways until the step QP crossed the feet."""
+    the measured contact), while the CoM drifted sideways until the step QP crossed the feet.
+    With the run-up that leaves the platform from its edge (:mod:`afmpc.trajopt.footsteps`) the
+    same variant crossed 3/60 (30 tilted, 19 with the trunk too low); seed 10204: every foot in
+    a double support chattered on its stone (contact lost and regained for 0.5 s and more, the
+    WBC's normal force jumping between 0 and 100 N) and the touchdowns ran 0.15 s ahead of the
+    plan, then 0.5 s behind. Holding a touchdown until the scheduled lift-off (so that the WBC
+    keeps a chattering foot in stance; ``ControllerConfig.touchdown_phase``) made seed 10201 fall
+    where it crossed without."""
     w_speed: float = 1.0
     w_force: float = 1e-5
     w_moment: float = 1e-3
