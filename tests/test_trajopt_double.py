@@ -133,3 +133,19 @@ def test_the_option_changes_only_the_swing_counts():
     assert paper.swing_knots is None and all(paper.double_knots(l) == 0 for l in range(paper.n_steps))
     assert (split.stones, split.knots) == (paper.stones, paper.knots)
     assert split.swing_knots == tuple(min(k, SWING) for k in paper.knots)
+
+
+def test_cli_prints_the_double_supports(tmp_path, capsys):
+    """'afmpc plan' lists the double-support knots of each step when a plan has any, and only then."""
+    from afmpc.cli import main
+
+    path = tmp_path / "course.json"
+    equal_gap_course(0.3).save(path)
+    args = ["plan", str(path), "--speed", "0.5", "--no-step-to", "-o", str(tmp_path / "p.npz")]
+    assert main([*args, "--set", f"plan.max_swing_knots={SWING}"]) == 0
+    line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("double-support knots"))
+    plan = Plan.load(tmp_path / "p.npz")
+    assert line.split(":")[1].split() == [str(int(n)) for n in plan.step_knots - plan.step_swing_knots]
+    assert any(int(n) > 0 for n in line.split(":")[1].split())
+    assert main(args) == 0
+    assert "double-support" not in capsys.readouterr().out

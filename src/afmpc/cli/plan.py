@@ -82,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"solve time: {r.solve_time_s:.3f} s (NLP build {r.build_time_s:.3f} s)")
     print(f"step periods [s]: {periods}")
     print(f"knots per step: {' '.join(str(int(n)) for n in plan.step_knots)}")
+    double = plan.step_knots - plan.step_swing_knots
+    if double.any():
+        print(f"double-support knots per step: {' '.join(str(int(n)) for n in double)}")
     print(f"footholds' stones: {' '.join(str(int(i)) for i in plan.step_stone)}")
     where = {0: "by the first stone", -1: "nowhere (the course is too short)"}
     print(f"speed at the first stone {r.first_stone_speed_mps:.3f} m/s; the command is reached "
