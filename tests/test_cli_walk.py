@@ -90,3 +90,36 @@ def test_height_writes_summary_and_plot(tmp_path, capsys) -> None:
     assert summary["max_height_error_m"] < 2e-3
     assert (out / "height_mpc_wbc.png").stat().st_size > 10_000
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith("wrote ")
+
+
+def _mpc_leg_torque_ratio(log) -> float:
+    """Largest |tau| / tau_max the MPC's forces ask of a stance leg at its update ticks (tau =
+    g - J^T u at the logged posture; the log has no joint velocities)."""
+    from afmpc.dynamics import foot_input_index
+    from afmpc.model import RobotModel, mj_to_pin, yaw_of
+
+    robot = RobotModel()
+    worst = 0.0
+    for i in np.flatnonzero(log["mpc_solved"]):
+        q, v = mj_to_pin(log["qpos"][i], np.zeros(16))
+        robot.update(q, v)
+        Jc, h = robot.contact_jacobians(yaw_of(robot.trunk_pose()[0])), robot.nonlinear_effects()
+        for f in np.flatnonzero(log["stance"][i]):
+            legs = slice(6 + 5 * f, 11 + 5 * f)
+            u = log["u_mpc"][i][foot_input_index(f)]
+            tau = h[legs] - Jc[f][:, legs].T @ u
+            worst = max(worst, float(np.max(np.abs(tau) / robot.tau_max[5 * f : 5 * f + 5])))
+    return worst
+
+
+def test_the_mpc_keeps_the_stance_legs_torques_with_its_rows(tmp_path) -> None:
+    """Flat ground at 2.0 m/s: the MPC asks the knees for more than their torque (the test can
+    fail), and with ``mpc_torque_limits`` its forces stay within the legs' limits."""
+    ratios = []
+    for settings in ([], ["--set", "mpc_torque_limits=true"]):
+        out = tmp_path / f"walk{len(settings)}"
+        assert main(["walk", "--flat", "--speed", "2.0", "--duration", "2.0", "-o", str(out), *settings]) == 0
+        with np.load(out / "log.npz") as log:
+            ratios.append(_mpc_leg_torque_ratio(log))
+    assert ratios[0] > 1.5
+    assert ratios[1] < 1.05

@@ -471,3 +471,74 @@ def test_centre_of_pressure_ranges_enter_the_constraint_rows() -> None:
         fz, my = sol.U[i, 3 * n + 2], sol.U[i, 6 + 2 * n]
         # M_y = -d F_z with d the centre of pressure: d must lie in its range
         assert -cop[i, n, 1] * fz - 1e-6 <= my <= -cop[i, n, 0] * fz + 1e-6
+
+
+# ------------------------------------------------------------------ stance legs' torque limits
+def _standing_horizon(robot, push_mps: float) -> tuple[np.ndarray, np.ndarray, Horizon]:
+    """The standing robot, a reference moving off at ``push_mps``; foot 0 stands for steps 0-5,
+    foot 1 for 0-2 and lands again at step 6."""
+    robot.update(robot.standing_configuration(), np.zeros(16))
+    x0 = np.zeros(NX)
+    x0[3:6] = robot.com_position()
+    contact = np.ones((K, 2), bool)
+    contact[6:, 0] = False
+    contact[3:6, 1] = False
+    dt = np.full(K, 0.03)
+    x_ref = np.tile(x0, (K, 1))
+    x_ref[:, 3] += push_mps * np.cumsum(dt)
+    x_ref[:, 9] = push_mps
+    feet = np.broadcast_to(robot.foot_positions(), (K, 2, 3)).copy()
+    return x0, contact, Horizon(dt=dt, contact=contact, p_feet=feet, x_ref=x_ref)
+
+
+def _leg_torques(rows, U: np.ndarray) -> list[np.ndarray]:
+    """|tau| / tau_max of each (step, foot) pair the rows cover, for inputs U (k, 10)."""
+    return [
+        np.abs(rows.bias[n] + rows.A[n] @ U[i, foot_input_index(n)]) / rows.tau_max[n]
+        for n in range(2)
+        for i in range(rows.steps[n])
+    ]
+
+
+def test_leg_torque_rows_keep_the_stance_legs_within_their_limits(robot) -> None:
+    """A hard push asks the standing legs for more torque than they have; with the rows, the
+    continuing stances stay within it (the later landing has no rows: its posture is unknown)."""
+    from afmpc.mpc import LegTorqueRows
+
+    x0, contact, hz = _standing_horizon(robot, push_mps=3.0)
+    rows = LegTorqueRows.of(robot, 0.0, contact)
+    assert rows.steps == (6, 3)
+    free = Mpc().solve(x0, hz)
+    assert max(r.max() for r in _leg_torques(rows, free.U)) > 1.2  # the test can fail
+    mpc = Mpc()
+    limited_hz = replace(hz, leg_torque=rows)
+    prob = mpc.build(x0, limited_hz)
+    assert prob.C.shape[0] == Mpc().build(x0, hz).C.shape[0] + 5 * (6 + 3)
+    sol = mpc.solve(x0, limited_hz)
+    assert sol.ok
+    assert max(r.max() for r in _leg_torques(rows, sol.U)) <= 1.0 + 1e-6
+
+
+def test_leg_torque_map_is_the_feet_jacobian_transpose(robot) -> None:
+    """tau = -J^T F: the force columns against finite differences of the feet's positions over
+    the leg's joints, and the bias is the model's C v + g on the leg's rows."""
+    from afmpc.mpc import LegTorqueRows
+
+    _, contact, _ = _standing_horizon(robot, push_mps=0.0)
+    q = robot.standing_configuration()
+    q[7:] += np.random.default_rng(5).uniform(-0.2, 0.2, 10)
+    robot.update(q, np.zeros(16))
+    rows = LegTorqueRows.of(robot, 0.0, contact)
+    h = robot.nonlinear_effects()
+    eps = 1e-6
+
+    def foot(n: int, j: int, step: float) -> np.ndarray:
+        qq = q.copy()
+        qq[7 + 5 * n + j] += step
+        robot.update(qq, np.zeros(16))
+        return robot.foot_positions()[n]
+
+    for n in range(2):
+        dp = np.stack([(foot(n, j, eps) - foot(n, j, -eps)) / (2 * eps) for j in range(5)], axis=1)
+        np.testing.assert_allclose(rows.A[n][:, :3], -dp.T, atol=1e-6)
+        np.testing.assert_allclose(rows.bias[n], h[6 + 5 * n : 11 + 5 * n], atol=1e-12)

@@ -18,7 +18,7 @@ from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
 from afmpc.gait import DT_MAX_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
-from afmpc.mpc import Horizon, Mpc, MpcSolution
+from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
@@ -306,6 +306,9 @@ class LocomotionController:
                 x_ref=x_ref,
                 cop=cop,
                 com_offset=com_offset if self.config.mpc_com_offset else None,
+                leg_torque=LegTorqueRows.of(self.robot, float(x0[2]), contact)
+                if self.config.mpc_torque_limits
+                else None,
             ),
         )
         if not sol.ok:

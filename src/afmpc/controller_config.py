@@ -48,6 +48,18 @@ class ControllerConfig:
             and not kept (decision seeds 10200-10259, 0.5 / 1.0 / 2.0 m/s): a touchdown that
             holds until the foot's scheduled lift-off, so that a foot that loses and regains
             contact stays a stance foot for the WBC: 54 / 60 / 54 -> 52 / 59 / 53 of 60.
+        mpc_torque_limits: give the MPC the stance legs' joint-torque limits at their posture now
+            (:class:`afmpc.mpc.LegTorqueRows`), the limit the planner and the WBC already have.
+            Without them, at 2.0 m/s the MPC's forces asked 20-32 % of the stance legs' samples
+            for more torque than a joint has (the knee most, up to 3-4 times its limit), on
+            crossings and falls alike (decision seeds 10400-10402, 10404, 10411, 10416); the WBC
+            then cut the forces the MPC's prediction relied on. With the rows: 7.5 % and at most
+            1.2 times the limit (seed 10402: the posture changes over the horizon), the WBC's
+            force 72 N from the MPC's (median; p90 150 N, without 333 N). Measured and not on by
+            default (decision seeds 10400-10459, platforms 0.6-1.6 m, 0.5 / 1.0 / 1.5 / 2.0 m/s):
+            crossed 60 / 60 / 59 / 51 of 60 either way (2.0 m/s: won 4, lost 4), RMS height at
+            2.0 m/s 2.1 -> 1.8 cm, RMS pitch 0.114 -> 0.107 rad, the MPC 0.01-0.06 ms slower
+            (median). An earlier implementation measured the same (``WbcConfig.w_du``).
         step_timing: online step timing (:class:`StepTiming`).
         step_qp: step timing and footholds by one QP per sample (:class:`StepQp`); when enabled it
             replaces ``step_timing`` and the reference's foothold correction.
@@ -69,6 +81,7 @@ class ControllerConfig:
     mpc_com_offset: bool = True
     touchdown_phase: float = 0.4
     mpc_whole_com: bool = True
+    mpc_torque_limits: bool = False
     step_timing: StepTiming = field(default_factory=StepTiming)
     liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
     step_qp: StepQp = field(default_factory=StepQp)

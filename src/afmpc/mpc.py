@@ -28,7 +28,7 @@ from afmpc.dynamics import (
     skew,
 )
 from afmpc.errors import ConfigError, SolverError
-from afmpc.model import L_SELECT
+from afmpc.model import L_SELECT, N_JOINTS, N_LEG, RobotModel
 from afmpc.qp import QpSettings, QpSolver
 
 #: Authors' state weights for [Theta, p_c, omega, pdot_c] (robot.md).
@@ -99,6 +99,7 @@ class Horizon:
             [m] (see :meth:`ContactLimits.rows`); None: the whole foot.
         com_offset: optional (3,) whole-robot CoM relative to p_c [m], world frame, held over the
             horizon: the moment of gravity about p_c (:func:`afmpc.dynamics.gravity_moment`).
+        leg_torque: optional joint-torque rows of the stance legs (:class:`LegTorqueRows`).
     """
 
     dt: np.ndarray
@@ -107,6 +108,7 @@ class Horizon:
     x_ref: np.ndarray
     cop: np.ndarray | None = None
     com_offset: np.ndarray | None = None
+    leg_torque: LegTorqueRows | None = None
 
     def __post_init__(self) -> None:
         k = len(self.dt)
@@ -126,6 +128,55 @@ class Horizon:
             value = getattr(self, name)
             if value is not None and not np.all(np.isfinite(value)):
                 raise ConfigError(f"horizon {name} is not finite")
+
+
+@dataclass(frozen=True)
+class LegTorqueRows:
+    """The stance legs' joint-torque limits as rows on the MPC's inputs (the planner's and the
+    WBC's limit, eq. 13c, which the paper's MPC does not have).
+
+    A stance leg's joint torques at its posture now are tau_n = b_n + A_n u_n with A_n = -J_n^T
+    (J_n: the foot's 5 contact rows of :meth:`afmpc.model.RobotModel.contact_jacobians` over the
+    leg's 5 joints) and b_n the leg's rows of the bias C v + g (the leg not accelerating). A foot
+    keeps |tau_n| <= tau_max over the steps of the horizon that continue its present stance; a
+    foot that lands later in the horizon has no posture yet and no rows.
+
+    Attributes:
+        A: (2, 5, 5) each foot's input [F (3), M_y, M_z] to its leg's joint torques [N m].
+        bias: (2, 5) the leg's bias torques [N m].
+        tau_max: (2, 5) the leg's joint-torque limits [N m].
+        steps: (2,) the rows hold at horizon steps i < steps[n] in which foot n is in stance.
+    """
+
+    A: np.ndarray
+    bias: np.ndarray
+    tau_max: np.ndarray
+    steps: tuple[int, int]
+
+    @classmethod
+    def of(cls, robot: RobotModel, yaw: float, contact: np.ndarray) -> LegTorqueRows:
+        """The rows at the robot's present state (``robot`` updated for it) for a horizon's
+        ``contact`` (k, 2); ``yaw`` orients the moment axes as the MPC's state does."""
+        Jc, h = robot.contact_jacobians(yaw), robot.nonlinear_effects()
+        base = h.size - N_JOINTS  # the floating base's velocity dimensions come first
+        legs = [slice(base + N_LEG * n, base + N_LEG * (n + 1)) for n in range(2)]
+        A = np.stack([-Jc[n][:, legs[n]].T for n in range(2)])
+        bias = np.stack([h[legs[n]] for n in range(2)])
+        contact = np.asarray(contact, bool)
+        # the steps up to the first in which the foot is not in stance (k: none)
+        steps = tuple(int(np.argmin(c)) if not c.all() else len(c) for c in contact.T)
+        return cls(A, bias, robot.tau_max.reshape(2, N_LEG), steps)
+
+    def rows(self, feet: list[tuple[int, int]], n_z: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C (m, n_z), lo, hi) over z, whose 5-blocks are the (step, foot) pairs ``feet``."""
+        pairs = [(j, n) for j, (i, n) in enumerate(feet) if i < self.steps[n]]
+        C = np.zeros((5 * len(pairs), n_z))
+        lo, hi = np.empty(5 * len(pairs)), np.empty(5 * len(pairs))
+        for r, (j, n) in enumerate(pairs):
+            C[5 * r : 5 * r + 5, 5 * j : 5 * j + 5] = self.A[n]
+            lo[5 * r : 5 * r + 5] = -self.tau_max[n] - self.bias[n]
+            hi[5 * r : 5 * r + 5] = self.tau_max[n] - self.bias[n]
+        return C, lo, hi
 
 
 @dataclass
@@ -274,6 +325,10 @@ class Mpc:
         if horizon.cop is not None:
             stance = zip(*np.nonzero(contact), strict=True)
             C = patch_cop_rows(C, [(j, horizon.cop[i, n]) for j, (i, n) in enumerate(stance)])
+        if horizon.leg_torque is not None:
+            feet = [(i, n) for i, n in zip(*np.nonzero(contact), strict=True)]
+            C_tau, lo_tau, hi_tau = horizon.leg_torque.rows(feet, active.size)
+            C, lo, hi = np.vstack([C, C_tau]), np.concatenate([lo, lo_tau]), np.concatenate([hi, hi_tau])
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
         if cfg.compiled:
             from afmpc import mpc_compiled  # loaded by __init__

@@ -27,7 +27,8 @@ class WbcConfig:
             0.001: 25 / -, 0.01: 27 / 23, 0.1: 24 / 25, 1.0: 9 / 22. The MPC's rigid-body
             prediction, not the legs' torque, is what fails there: the MPC given the stance legs'
             torque limits at the current posture (tau = h - J^T u, over the steps a foot stays
-            down) made 2.0 m/s 27 -> 26 and 0.5 m/s 23 -> 23.
+            down; ``ControllerConfig.mpc_torque_limits``) made 2.0 m/s 27 -> 26 and 0.5 m/s
+            23 -> 23, and 51 -> 51 of 60 on seeds 10400-10459.
         damping: Tikhonov term of the pseudo-inverses (keeps them defined near singularities).
         limits: contact limits the relaxed input u + du must respect (eq. 13b).
         eps_abs: the QP solver's absolute tolerance; max_iter: its iteration limit (a 1 kHz loop
