@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from afmpc.contact import ContactLimits
+from afmpc.errors import ConfigError
 from afmpc.qp import QpSettings, QpSolver
 from afmpc.step_events import StepProblem, StepQp, solve_step_qp, step_qp_matrices
 
@@ -124,6 +125,31 @@ def plan():
     from afmpc.trajopt import TrajOptOptions, plan_trajectory
 
     return plan_trajectory(generate_course(100, 3), TrajOptOptions())
+
+
+def test_the_phase_target_leaves_a_robot_on_its_plan_alone():
+    """touchdown_target "phase": xi - c must reach where the plan's DCM now would by the pendulum,
+    so a robot at the plan's DCM keeps the planned step even where the plan's touchdown DCM lies
+    2 cm short of that (the plan decelerates more than a pendulum does); "plan" corrects it."""
+    from afmpc.reference import StepPlan
+    from afmpc.step_events import step_problem
+
+    plan = StepPlan(np.array([0.3, -0.1, 0.0]), (0.28, 0.32), -0.2, 0.3)
+    c, xi = np.array([0.0, 0.0]), np.array([0.06, -0.02])
+    n, T = 6, 0.3
+    t_rem = T - 0.1
+    b_td = xi[0] * np.exp(OMEGA * t_rem) - plan.foothold[0] - 0.02
+    args = (OMEGA, c, xi, np.array([b_td, 0.0]), np.array([0.0, 0.0]), n, T, 0.1, T)
+    phase = StepQp(enabled=True, touchdown_target="phase")
+    on_plan = solve_step_qp(step_problem(phase, plan, *args, xi_plan=xi), phase, DAQP)
+    assert on_plan.t_remaining_s == pytest.approx(t_rem, abs=1e-6)
+    assert on_plan.offset[0] == pytest.approx(0.0, abs=1e-6)
+    corrected = solve_step_qp(step_problem(CFG, plan, *args), CFG, DAQP)
+    assert corrected.t_remaining_s < t_rem - 0.005 or corrected.offset[0] > 0.005
+    with pytest.raises(ConfigError, match="xi_plan"):
+        step_problem(phase, plan, *args)
+    with pytest.raises(ConfigError, match="touchdown_target"):
+        StepQp(touchdown_target="now")
 
 
 def test_the_step_plan_is_the_plans_touchdown_and_its_lateral_dcm_is_the_lip_gaits(plan):

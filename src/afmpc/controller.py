@@ -200,9 +200,13 @@ class LocomotionController:
             return None
         b_plan = np.array([b_x, self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)])
         step = self.schedule.step_at(j)
+        xi_plan = None
+        if self.config.step_qp.touchdown_target == "phase":
+            body = self.reference.body(state.t, state, self.schedule)
+            xi_plan = body.p[:2] + body.v[:2] / omega
         return step_events.step_problem(
             self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],
-            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j],
+            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j], xi_plan,
         )
 
     def _longest_step(self, j: int, lengthen_s: float) -> float:

@@ -220,6 +220,21 @@ class StepQp:
             not cross under the body; as ``TrackingConfig.min_width_m``).
         lateral_offset: "lip" (the nominal LIP gait's sideways DCM offset, above) or "plan" (the
             plan's, as along x).
+        touchdown_target: along x, "plan": xi - c must reach the plan's touchdown DCM offset b
+            (above); "phase": where the plan's own DCM now, xi_plan = p + v / omega at this
+            phase of the planned step, would reach by the pendulum in the planned remaining
+            time, (xi_plan - c) sigma_plan, so that only the robot's deviation from its plan
+            moves the step. The plan's forces are not the pendulum's (its centre of pressure
+            moves, its body is not a point), so "plan" also corrects a robot that is on its plan:
+            on the plans of seed 10416 the pendulum carries the plan's own DCM from each knot of a
+            single support to a touchdown DCM 2.3 cm (0.5 m/s; p90 9 cm) and 1.3 cm (2.0 m/s)
+            beyond the plan's, and the robot's footholds land a median 18 mm ahead of the plan at
+            0.5 m/s (4 mm at 2.0; seeds 10400-10459). "phase" on decision seeds 10400-10459
+            (platforms 0.6-1.6 m; "plan" -> "phase"): 0.5 m/s 60 -> 14 of 60 (too low 21, off a
+            top 12; the robot 0.64 -> 0.75 m/s), 1.0 m/s 60 -> 59, 1.5 m/s 59 -> 59, 2.0 m/s 51
+            -> 55 (won 5, lost 1). So at 0.5 m/s the robot moves as the pendulum predicts, not as
+            the plan does, and the correction "plan" makes is needed; at 2.0 m/s it is not. Not
+            the default: a target that helps one speed and breaks another is no fix.
     """
 
     enabled: bool = True
@@ -230,6 +245,7 @@ class StepQp:
     max_width_m: float = 0.22
     min_width_m: float = MIN_STEP_WIDTH_M
     lateral_offset: str = "lip"
+    touchdown_target: str = "plan"
 
     def __post_init__(self) -> None:
         scales = (self.duration_scale_s, self.foothold_scale_x_m, self.foothold_scale_y_m, self.dcm_scale_m)
@@ -237,6 +253,8 @@ class StepQp:
             raise ConfigError("the step QP's scales must be > 0")
         if self.lateral_offset not in ("lip", "plan"):
             raise ConfigError(f"lateral_offset must be 'lip' or 'plan', got {self.lateral_offset!r}")
+        if self.touchdown_target not in ("plan", "phase"):
+            raise ConfigError(f"touchdown_target must be 'plan' or 'phase', got {self.touchdown_target!r}")
 
 
 @dataclass(frozen=True)
@@ -284,11 +302,13 @@ def step_problem(
     duration_s: float,
     elapsed_s: float,
     planned_s: float,
+    xi_plan: np.ndarray | None = None,
 ) -> StepProblem:
     """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
     ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
     (2,), xi (2,)), the plan's touchdown and its DCM offsets ``b_plan`` (2,) (x used; y with
-    ``lateral_offset`` "plan"), the body's (y, v_y)."""
+    ``lateral_offset`` "plan"), the body's (y, v_y), and with ``touchdown_target`` "phase" the
+    plan's DCM now ``xi_plan`` (2,)."""
     side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
     b_y = b_plan[1]
     if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
@@ -300,10 +320,15 @@ def step_problem(
     # sideways the foot stays within the leg's reach of the body's centre line at touchdown
     y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
     y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
+    reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c
+    if cfg.touchdown_target == "phase":
+        if xi_plan is None:
+            raise ConfigError("touchdown_target 'phase' needs the plan's DCM now (xi_plan)")
+        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * float(np.clip(t_plan, t_lo, t_hi)))
     return StepProblem(
         omega=omega,
         gap=xi - c,
-        reach=plan.foothold[:2] + np.array([b_plan[0], b_y]) - c,
+        reach=reach,
         t_plan_s=float(t_plan),
         t_bounds_s=(float(t_lo), float(t_hi)),
         offset_lo=np.array([x_lo, min(y_near, y_far) - plan.foothold[1]]),
