@@ -128,25 +128,31 @@ def plan():
 
 
 def test_the_phase_target_leaves_a_robot_on_its_plan_alone():
-    """touchdown_target "phase": xi - c must reach where the plan's DCM now would by the pendulum,
-    so a robot at the plan's DCM keeps the planned step even where the plan's touchdown DCM lies
-    2 cm short of that (the plan decelerates more than a pendulum does); "plan" corrects it."""
+    """touchdown_target "phase": xi - c must reach where the plan's DCM now would by the pendulum in
+    the plan's time to its touchdown, so a robot at the plan's DCM keeps the plan's remaining time
+    and foothold along x even where the plan's touchdown DCM lies 2 cm short of that (the plan
+    decelerates more than a pendulum does); "plan" corrects it. The plan's remaining time is its
+    own (here 0.16 s for a step resized from 0.26 to 0.3 s: 0.26 (1 - 0.1 / 0.3) = 0.173 of the
+    plan's time is left, not 0.26 - 0.1)."""
     from afmpc.reference import StepPlan
     from afmpc.step_events import step_problem
 
-    plan = StepPlan(np.array([0.3, -0.1, 0.0]), (0.28, 0.32), -0.2, 0.3)
+    plan = StepPlan(np.array([0.3, -0.1, 0.0]), (0.2, 0.4), -0.2, 0.3)
     c, xi = np.array([0.0, 0.0]), np.array([0.06, -0.02])
-    n, T = 6, 0.3
-    t_rem = T - 0.1
-    b_td = xi[0] * np.exp(OMEGA * t_rem) - plan.foothold[0] - 0.02
-    args = (OMEGA, c, xi, np.array([b_td, 0.0]), np.array([0.0, 0.0]), n, T, 0.1, T)
+    n, planned, elapsed, carry = 6, 0.26, 0.1, 0.26 * (1 - 0.1 / 0.3)
+    sigma = np.exp(OMEGA * carry)
+    b_td = np.array([xi[0] * sigma - plan.foothold[0] - 0.02, 0.0])
+    args = (OMEGA, c, xi, b_td, np.array([0.0, 0.0]), n, 0.3, elapsed, planned)
     phase = StepQp(enabled=True, touchdown_target="phase")
-    on_plan = solve_step_qp(step_problem(phase, plan, *args, xi_plan=xi), phase, DAQP)
-    assert on_plan.t_remaining_s == pytest.approx(t_rem, abs=1e-6)
-    assert on_plan.offset[0] == pytest.approx(0.0, abs=1e-6)
+    problem = step_problem(phase, plan, *args, plan_dcm=(xi, carry))
+    assert problem.t_bounds_s[0] < carry < problem.t_bounds_s[1]  # no bound decides it
+    on_plan = solve_step_qp(problem, phase, DAQP)
+    assert on_plan.t_remaining_s == pytest.approx(carry, abs=2e-3)
+    assert on_plan.offset[0] == pytest.approx(0.0, abs=5e-4)
+    assert abs(on_plan.dcm_error[0]) < 5e-4
     corrected = solve_step_qp(step_problem(CFG, plan, *args), CFG, DAQP)
-    assert corrected.t_remaining_s < t_rem - 0.005 or corrected.offset[0] > 0.005
-    with pytest.raises(ConfigError, match="xi_plan"):
+    assert corrected.t_remaining_s < carry - 0.01 and corrected.offset[0] > 0.005
+    with pytest.raises(ConfigError, match="plan_dcm"):
         step_problem(phase, plan, *args)
     with pytest.raises(ConfigError, match="touchdown_target"):
         StepQp(touchdown_target="now")

@@ -200,13 +200,12 @@ class LocomotionController:
             return None
         b_plan = np.array([b_x, self.reference.touchdown_dcm(j, omega, self.schedule, axis=1)])
         step = self.schedule.step_at(j)
-        xi_plan = None
+        plan_dcm = None
         if self.config.step_qp.touchdown_target == "phase":
-            body = self.reference.body(state.t, state, self.schedule)
-            xi_plan = body.p[:2] + body.v[:2] / omega
+            plan_dcm = self.reference.plan_dcm(state.t, j, omega, self.schedule)
         return step_events.step_problem(
             self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],
-            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j], xi_plan,
+            step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j], plan_dcm,
         )
 
     def _longest_step(self, j: int, lengthen_s: float) -> float:

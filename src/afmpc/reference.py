@@ -70,6 +70,13 @@ class Reference(ABC):
         :class:`afmpc.step_events.StepQp`); None: no plan."""
         return None
 
+    def plan_dcm(
+        self, t: float, step_index: int, omega: float, gait: GaitSchedule
+    ) -> tuple[np.ndarray, float] | None:
+        """The plan's divergent component x + v/omega (2,) [m] at controller time ``t`` and the plan
+        time [s] from there to the touchdown ending step ``step_index``; None: no plan."""
+        return None
+
 
 @dataclass(frozen=True)
 class StepPlan:

@@ -302,13 +302,15 @@ def step_problem(
     duration_s: float,
     elapsed_s: float,
     planned_s: float,
-    xi_plan: np.ndarray | None = None,
+    plan_dcm: tuple[np.ndarray, float] | None = None,
 ) -> StepProblem:
     """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
     ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
     (2,), xi (2,)), the plan's touchdown and its DCM offsets ``b_plan`` (2,) (x used; y with
-    ``lateral_offset`` "plan"), the body's (y, v_y), and with ``touchdown_target`` "phase" the
-    plan's DCM now ``xi_plan`` (2,)."""
+    ``lateral_offset`` "plan"), the body's (y, v_y), and with ``touchdown_target`` "phase"
+    ``plan_dcm``: the plan's DCM now (2,) and its plan time to the touchdown [s]
+    (:meth:`afmpc.reference.Reference.plan_dcm`; after the step was resized or held it differs
+    from ``planned_s - elapsed_s``)."""
     side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
     b_y = b_plan[1]
     if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
@@ -316,15 +318,18 @@ def step_problem(
     t_lo = max(1.0 - elapsed_s / duration_s, 0.0) * n_samples * DT_MIN_S  # the rest at the fastest
     t_hi = max(n_samples * DT_MAX_S - elapsed_s, t_lo)
     t_plan = planned_s - elapsed_s
+    if cfg.touchdown_target == "phase":
+        if plan_dcm is None:
+            raise ConfigError("touchdown_target 'phase' needs the plan's DCM now (plan_dcm)")
+        # the plan followed by its phase: its remaining time is also the step's nominal one
+        xi_plan, t_plan = plan_dcm
     x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
     # sideways the foot stays within the leg's reach of the body's centre line at touchdown
     y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
     y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
     reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c
     if cfg.touchdown_target == "phase":
-        if xi_plan is None:
-            raise ConfigError("touchdown_target 'phase' needs the plan's DCM now (xi_plan)")
-        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * float(np.clip(t_plan, t_lo, t_hi)))
+        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * t_plan)
     return StepProblem(
         omega=omega,
         gap=xi - c,

@@ -176,6 +176,16 @@ class PlanReference(Reference):
         x = self._x_plan(float(self._t_td[l]))
         return float(x[3 + axis] + x[9 + axis] / omega - self._targets[l][axis])
 
+    def plan_dcm(
+        self, t: float, step_index: int, omega: float, gait: GaitSchedule
+    ) -> tuple[np.ndarray, float] | None:
+        l = gait.single_support_index(step_index)
+        if not 0 <= l < len(self._targets):
+            return None
+        t_plan = self.plan_time(t, gait)
+        x = self._x_plan(t_plan)
+        return x[3:5] + x[9:11] / omega, max(float(self._t_td[l]) - t_plan, 0.0)
+
     def step_plan(self, step_index: int, gait: GaitSchedule) -> StepPlan | None:
         l = gait.single_support_index(step_index)
         if not 0 <= l < len(self._targets):
