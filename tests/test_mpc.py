@@ -520,25 +520,38 @@ def test_leg_torque_rows_keep_the_stance_legs_within_their_limits(robot) -> None
 
 
 def test_leg_torque_map_is_the_feet_jacobian_transpose(robot) -> None:
-    """tau = -J^T F: the force columns against finite differences of the feet's positions over
-    the leg's joints, and the bias is the model's C v + g on the leg's rows."""
+    """tau = h - J^T u: every column of J against finite differences of the foot's position and
+    rotation over the leg's joints (the moments about the yaw frame's y and z axes, at a yaw of
+    0.4 rad), and the bias against Pinocchio's RNEA at a nonzero velocity with no acceleration."""
+    import pinocchio as pin
+
+    from afmpc.model import rot_z
     from afmpc.mpc import LegTorqueRows
 
     _, contact, _ = _standing_horizon(robot, push_mps=0.0)
+    rng = np.random.default_rng(5)
     q = robot.standing_configuration()
-    q[7:] += np.random.default_rng(5).uniform(-0.2, 0.2, 10)
-    robot.update(q, np.zeros(16))
-    rows = LegTorqueRows.of(robot, 0.0, contact)
-    h = robot.nonlinear_effects()
+    q[7:] += rng.uniform(-0.2, 0.2, 10)
+    v = rng.normal(0.0, 0.5, 16)
+    yaw = 0.4
+    robot.update(q, v)
+    rows = LegTorqueRows.of(robot, yaw, contact)
+    rnea = pin.rnea(robot.pin_model, robot.pin_model.createData(), q, v, np.zeros(16))
+    axes = rot_z(yaw)[:, 1:].T  # the yaw frame's y and z axes (world)
     eps = 1e-6
 
-    def foot(n: int, j: int, step: float) -> np.ndarray:
+    def foot(n: int, j: int, step: float) -> tuple[np.ndarray, np.ndarray]:
         qq = q.copy()
         qq[7 + 5 * n + j] += step
         robot.update(qq, np.zeros(16))
-        return robot.foot_positions()[n]
+        return robot.foot_positions()[n].copy(), robot.foot_rotations()[n].copy()
 
     for n in range(2):
-        dp = np.stack([(foot(n, j, eps) - foot(n, j, -eps)) / (2 * eps) for j in range(5)], axis=1)
-        np.testing.assert_allclose(rows.A[n][:, :3], -dp.T, atol=1e-6)
-        np.testing.assert_allclose(rows.bias[n], h[6 + 5 * n : 11 + 5 * n], atol=1e-12)
+        J = np.empty((5, 5))
+        for j in range(5):
+            (p1, R1), (p0, R0) = foot(n, j, eps), foot(n, j, -eps)
+            omega = pin.log3(R1 @ R0.T) / (2 * eps)  # world-frame rotation per radian of the joint
+            J[:, j] = np.r_[(p1 - p0) / (2 * eps), axes @ omega]
+        np.testing.assert_allclose(rows.A[n], -J.T, atol=1e-6)
+        np.testing.assert_allclose(rows.bias[n], rnea[6 + 5 * n : 11 + 5 * n], atol=1e-9)
+        assert np.abs(rows.bias[n]).max() > 0.1  # gravity and the velocity terms are in it

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from afmpc.contact import ContactLimits, patch_cop_rows
+from afmpc.contact import N_INPUT, ContactLimits, patch_cop_rows
 from afmpc.dynamics import (
     NU,
     NX,
@@ -124,6 +124,13 @@ class Horizon:
                 raise ConfigError(f"horizon {name} must have shape {shape}")
         if np.any(np.asarray(self.dt) <= 0.0):
             raise ConfigError("horizon dt must be > 0")
+        lt = self.leg_torque
+        if lt is not None:
+            leg, a = (2, N_LEG), (2, N_LEG, N_INPUT)
+            if np.shape(lt.A) != a or np.shape(lt.bias) != leg or np.shape(lt.tau_max) != leg:
+                raise ConfigError(f"horizon leg_torque needs A {a}, bias and tau_max {leg}")
+            if not all(0 <= s <= k for s in lt.steps):
+                raise ConfigError(f"horizon leg_torque steps {lt.steps} must be within 0..{k}")
         for name in ("dt", "p_feet", "x_ref", "cop", "com_offset"):
             value = getattr(self, name)
             if value is not None and not np.all(np.isfinite(value)):
@@ -137,7 +144,8 @@ class LegTorqueRows:
 
     A stance leg's joint torques at its posture now are tau_n = b_n + A_n u_n with A_n = -J_n^T
     (J_n: the foot's 5 contact rows of :meth:`afmpc.model.RobotModel.contact_jacobians` over the
-    leg's 5 joints) and b_n the leg's rows of the bias C v + g (the leg not accelerating). A foot
+    leg's 5 joints) and b_n the leg's rows of the bias C v + g: eq. 14's leg rows with no
+    acceleration (the base's acceleration, which couples in through M, is left out). A foot
     keeps |tau_n| <= tau_max over the steps of the horizon that continue its present stance; a
     foot that lands later in the horizon has no posture yet and no rows.
 
@@ -170,12 +178,13 @@ class LegTorqueRows:
     def rows(self, feet: list[tuple[int, int]], n_z: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(C (m, n_z), lo, hi) over z, whose 5-blocks are the (step, foot) pairs ``feet``."""
         pairs = [(j, n) for j, (i, n) in enumerate(feet) if i < self.steps[n]]
-        C = np.zeros((5 * len(pairs), n_z))
-        lo, hi = np.empty(5 * len(pairs)), np.empty(5 * len(pairs))
+        m = N_LEG * len(pairs)
+        C, lo, hi = np.zeros((m, n_z)), np.empty(m), np.empty(m)
         for r, (j, n) in enumerate(pairs):
-            C[5 * r : 5 * r + 5, 5 * j : 5 * j + 5] = self.A[n]
-            lo[5 * r : 5 * r + 5] = -self.tau_max[n] - self.bias[n]
-            hi[5 * r : 5 * r + 5] = self.tau_max[n] - self.bias[n]
+            rows = slice(N_LEG * r, N_LEG * (r + 1))
+            C[rows, N_INPUT * j : N_INPUT * (j + 1)] = self.A[n]
+            lo[rows] = -self.tau_max[n] - self.bias[n]
+            hi[rows] = self.tau_max[n] - self.bias[n]
         return C, lo, hi
 
 
@@ -322,12 +331,12 @@ class Mpc:
             Sx, Su = condense(Ad, Bd)
         contact = np.asarray(horizon.contact, bool)
         active, C, lo, hi = self._pattern(contact)
+        if horizon.cop is not None or horizon.leg_torque is not None:
+            stance = list(zip(*np.nonzero(contact), strict=True))  # _pattern's order of z's blocks
         if horizon.cop is not None:
-            stance = zip(*np.nonzero(contact), strict=True)
             C = patch_cop_rows(C, [(j, horizon.cop[i, n]) for j, (i, n) in enumerate(stance)])
         if horizon.leg_torque is not None:
-            feet = [(i, n) for i, n in zip(*np.nonzero(contact), strict=True)]
-            C_tau, lo_tau, hi_tau = horizon.leg_torque.rows(feet, active.size)
+            C_tau, lo_tau, hi_tau = horizon.leg_torque.rows(stance, active.size)
             C, lo, hi = np.vstack([C, C_tau]), np.concatenate([lo, lo_tau]), np.concatenate([hi, hi_tau])
         ref = np.concatenate([horizon.x_ref, np.broadcast_to(cfg.srb.gravity, (k, 3))], axis=1)
         if cfg.compiled:

@@ -194,7 +194,8 @@ class StepQp:
     plan's DCM at the current step phase, carried to touchdown by the pendulum (so only the
     robot's deviation from its plan would move the step), instead of the plan's touchdown offset:
     seeds 9440-9454, 1.0/1.5/2.0 m/s, 15+15+12 -> 14+15+11 of 45, mean speed of the crossings
-    0.98/1.39/1.72 -> 0.96/1.42/1.71 m/s; not kept. The plan's sideways DCM offset instead of the LIP
+    0.98/1.39/1.72 -> 0.96/1.42/1.71 m/s; not kept (now ``touchdown_target`` "phase", measured
+    again there at four speeds). The plan's sideways DCM offset instead of the LIP
     gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
 
     Attributes:
@@ -222,19 +223,20 @@ class StepQp:
             plan's, as along x).
         touchdown_target: along x, "plan": xi - c must reach the plan's touchdown DCM offset b
             (above); "phase": where the plan's own DCM now, xi_plan = p + v / omega at this
-            phase of the planned step, would reach by the pendulum in the planned remaining
-            time, (xi_plan - c) sigma_plan, so that only the robot's deviation from its plan
-            moves the step. The plan's forces are not the pendulum's (its centre of pressure
-            moves, its body is not a point), so "plan" also corrects a robot that is on its plan:
+            phase of the planned step, would reach by the pendulum in the plan's time left to
+            its touchdown (also the step's nominal remaining time then), so that only the
+            robot's deviation from its plan moves the step. The plan's forces are not the
+            pendulum's (its centre of pressure moves, its body is not a point), so "plan" also
+            corrects a robot that is on its plan:
             on the plans of seed 10416 the pendulum carries the plan's own DCM from each knot of a
             single support to a touchdown DCM 2.3 cm (0.5 m/s; p90 9 cm) and 1.3 cm (2.0 m/s)
             beyond the plan's, and the robot's footholds land a median 18 mm ahead of the plan at
             0.5 m/s (4 mm at 2.0; seeds 10400-10459). "phase" on decision seeds 10400-10459
-            (platforms 0.6-1.6 m; "plan" -> "phase"): 0.5 m/s 60 -> 14 of 60 (too low 21, off a
-            top 12; the robot 0.64 -> 0.75 m/s), 1.0 m/s 60 -> 59, 1.5 m/s 59 -> 59, 2.0 m/s 51
-            -> 55 (won 5, lost 1). So at 0.5 m/s the robot moves as the pendulum predicts, not as
-            the plan does, and the correction "plan" makes is needed; at 2.0 m/s it is not. Not
-            the default: a target that helps one speed and breaks another is no fix.
+            (platforms 0.6-1.6 m; "plan" -> "phase"): 0.5 / 1.0 / 1.5 / 2.0 m/s 60 / 60 / 59 /
+            51 -> 56 / 59 / 60 / 49 of 60 (2.0 m/s won 5, lost 7); the robot at 0.5 m/s 0.64 ->
+            0.61 m/s. Not the default: it crosses fewer. A first version carried the plan's DCM
+            by planned - elapsed instead of the plan's own time to its touchdown (they differ
+            once a step was resized): 0.5 m/s 60 -> 14 (the robot 0.75 m/s), 2.0 m/s 51 -> 55.
     """
 
     enabled: bool = True

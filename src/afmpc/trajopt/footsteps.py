@@ -25,8 +25,9 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   the platform's usable front edge (a first stone far from the platform at a slow speed), they
   are spread at equal times up to the edge instead (``ceil(t_E / T_run)``, t_E the profile's time
   there) and the step off the platform leaves from the edge: its period is the profile's time
-  from there, with the knots of that period. Before, the NLP had to hold that foothold at the
-  edge while the step kept the run-up's 5 knots (at most 0.25 s for 0.2-0.35 m at 0.5 m/s).
+  from there (within ``step_period_range_s``), with the knots of that period. Before, the NLP
+  had to hold that foothold at the edge while the step kept the run-up's 5 knots (at most 0.25 s
+  for 0.2-0.35 m at 0.5 m/s).
   Decision seeds 10200-10259 (platforms 0.6-1.6 m): crossed 55 -> 54 of 60 at 0.5 m/s (won 1,
   lost 2) and 60 -> 60 at 1.0 m/s, the median landing foot pitch 0.149 -> 0.110 and 0.106 ->
   0.101 rad. It changes every layout at 0.5 m/s, 62 of 100 at 1.0 m/s and 3 of 100 at 1.5 and
@@ -60,6 +61,10 @@ from afmpc.errors import InfeasiblePlanError
 from afmpc.terrain import Terrain
 from afmpc.trajopt.feasibility import check_platforms, step_violation
 from afmpc.trajopt.options import GaitLayout, TrajOptOptions
+
+#: The paper's longest step, KNOTS_PER_STEP knots at DT_MAX_S [s]: the run-up's steps and the goal
+#: platform's step length at the profile's speed there.
+PAPER_STEP_S = KNOTS_PER_STEP * DT_MAX_S
 
 #: Cost of one skipped stone in the selection, above any sum of period terms (lexicographic).
 _SKIP_COST = 1e6
@@ -233,7 +238,7 @@ def _runup_times(
     lie beyond the platform's usable front edge, equal times up to the edge instead, and the step
     off the platform leaves from the edge (its period the profile's time from there)."""
     o = options
-    t_run = KNOTS_PER_STEP * DT_MAX_S
+    t_run = PAPER_STEP_S
     t_first = profile.time_at(first_x)
     if o.runup_steps is not None:
         n_runup = o.runup_steps
@@ -277,7 +282,7 @@ def select_footsteps(terrain: Terrain, options: TrajOptOptions, com_height_m: fl
         stones.append(stone)
     last = x[-1]
     v_goal = profile.speed_at(goal_rear)
-    goal_len = min(v_goal * KNOTS_PER_STEP * DT_MAX_S, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
+    goal_len = min(v_goal * PAPER_STEP_S, (goal_front - goal_rear) / max(o.goal_steps - 1, 1))
     goal_x = [max(goal_rear, last + 1e-3) + goal_len * j for j in range(o.goal_steps)]
     x += goal_x
     times += [profile.time_at(xi) for xi in goal_x]

@@ -159,7 +159,8 @@ def period_block(weight: float) -> ca.Function:
 
 def policy_block(knot: ca.Function) -> ca.Function:
     """Block of eq. 6g at a touchdown: z = [stance foot (x, y), x, q, dt of the stance step],
-    params [K of the stance step, stance leg] -> (residual p_foot - p_hip - T/2 v (2), no cost)."""
+    params [knots of the foot's contact (its step's and the next step's double support), stance
+    leg] -> (residual p_foot - p_hip - T/2 v (2), no cost), T = those knots times the dt."""
     z, p = ca.SX.sym("z", 2 + NX + 10 + 1), ca.SX.sym("p", 2)
     x, q, dt = z[2 : 2 + NX], z[2 + NX : 2 + NX + 10], z[-1]
     hips = knot(x, ca.SX.zeros(6), q, 0.0, 0.0, 0.0)[2]
