@@ -16,7 +16,7 @@ from afmpc import step_events
 from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
 from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
-from afmpc.gait import DT_MAX_S, GaitSchedule, Step
+from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
@@ -69,7 +69,7 @@ class LocomotionController:
         self.wbc = Wbc(robot, self.config.wbc)
         self._sample = -1
         self._solution: MpcSolution | None = None
-        self._liftoff: dict[tuple[int, int], np.ndarray] = {}
+        self._liftoff: dict[tuple[int, int], tuple[np.ndarray, float]] = {}  # (where, when) [m, s]
         # each swing's shape: (vertical_fraction, rise_end, descend_start, apex height or None)
         self._swing_vf: dict[tuple[int, int], tuple[float, float, float, float | None]] = {}
         # the stones a swing clears (None: terrain unknown, the apex rule of swing_trajectory)
@@ -331,9 +331,9 @@ class LocomotionController:
                 self._liftoff.pop(key, None)
                 self._swing_vf.pop(key, None)
                 continue
-            p0 = self._liftoff.get(key)
-            if p0 is None:  # the swing's first tick: where it lifts off
-                p0 = self._liftoff[key] = p_feet[foot].copy()
+            if key not in self._liftoff:  # the swing's first tick: where and when it lifts off
+                self._liftoff[key] = (p_feet[foot].copy(), state.t)
+            p0, t_lift = self._liftoff[key]
             # A scheduled stance foot still in the air is late: it aims where its swing should have
             # ended, the foothold of the previous step, and keeps descending to find the stone.
             # It keeps the target its swing ended at: the foothold correction follows the body,
@@ -356,6 +356,10 @@ class LocomotionController:
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
                 sw = cfg.swing
+                s = phase.phase
+                if sw.from_liftoff:  # the swing's own clock: from its lift-off to the step's end
+                    T = max(phase.t_step_start_s + T - t_lift, DT_MIN_S)
+                    s = min((state.t - t_lift) / T, 1.0)
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
@@ -372,7 +376,7 @@ class LocomotionController:
                 vf, rise_end, descend_start, top = self._swing_vf[key]
                 apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
                 out[foot] = swing_trajectory(
-                    p0, p1, T, phase.phase, apex, vf,
+                    p0, p1, T, s, apex, vf,
                     rise_end, descend_start, sw.quintic, clear_z, sw.liftoff_back_m,
                     sw.touchdown_band_m, touchdown_band_s(sw, T, descend_start),
                 )

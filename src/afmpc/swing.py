@@ -175,6 +175,12 @@ class SwingConfig:
             platform's top is not perturbed; no band and no late-foot search below a platform's top
             (seeds 9570-9599): 0.5 m/s 23 -> 22, 2.0 m/s 27 -> 24 of 30; the same and a search
             that stops 5 cm below a stone's nominal top: 22 and 23: not kept.
+        from_liftoff: time each swing from the foot's measured lift-off to its step's end (the
+            swing's phase and duration), not from the step's start. A foot kept down past its
+            step's start (a lift-off hold, or the other foot landing late) otherwise lifts with
+            its reference already part way up and forward: at 0.5 m/s on seed 10236 a foot held
+            44 ms into a 0.14 s step left with its target 14 cm up and moving forward, rose 5 cm
+            while it moved 5 cm, and its toe struck the next stone's face 7 cm higher.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
@@ -209,6 +215,7 @@ class SwingConfig:
     lift_min_m: float = 0.04
     touchdown_band_m: float = 0.05
     touchdown_band_share: float = 0.5
+    from_liftoff: bool = False
 
     @cached_property
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
