@@ -123,3 +123,33 @@ def test_the_mpc_keeps_the_stance_legs_torques_with_its_rows(tmp_path) -> None:
             ratios.append(_mpc_leg_torque_ratio(log))
     assert ratios[0] > 1.5
     assert ratios[1] < 1.05
+
+
+def _swing_start_jumps_m(log) -> np.ndarray:
+    """How far each rising swing's first target lies from its foot [m] (a foot's stance -> swing
+    ticks whose target is not below the foot: a late foot's search goes down)."""
+    stance, target, foot = log["stance"].astype(bool), log["foot_target"], log["foot"]
+    out = []
+    for f in range(2):
+        for i in np.flatnonzero(stance[:-1, f] & ~stance[1:, f]) + 1:
+            if target[i, f, 2] >= foot[i, f, 2] - 0.005:
+                out.append(float(np.linalg.norm(target[i, f] - foot[i, f])))
+    return np.array(out)
+
+
+def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> None:
+    """A 0.5 m/s course (seed 10236) whose feet are sometimes held down past their step's start:
+    timed by the step, such a swing's first target is centimetres up and ahead (the test can
+    fail); with ``swing.from_liftoff`` every swing starts at its foot."""
+    course = tmp_path / "course.json"
+    terrain = ["terrain", "--seed", "10236", "--stones", "8", "--platform", "1.4139", "-o", str(course)]
+    assert main(terrain) == 0
+    jumps = []
+    for settings in ([], ["--set", "swing.from_liftoff=true"]):
+        out = tmp_path / f"walk{len(settings)}"
+        walk = ["walk", "--terrain", str(course), "--speed", "0.5", "--duration", "4", "-o", str(out)]
+        main([*walk, *settings])
+        with np.load(out / "log.npz") as log:
+            jumps.append(_swing_start_jumps_m(log))
+    assert jumps[0].size > 10 and jumps[0].max() > 0.05
+    assert jumps[1].size > 10 and jumps[1].max() < 1e-3

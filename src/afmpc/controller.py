@@ -22,7 +22,7 @@ from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
-from afmpc.swing import swing_force, swing_shape, swing_trajectory, touchdown_band_s
+from afmpc.swing import swing_fits, swing_force, swing_shape, swing_trajectory, touchdown_band_s
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc
 
@@ -70,8 +70,9 @@ class LocomotionController:
         self._sample = -1
         self._solution: MpcSolution | None = None
         self._liftoff: dict[tuple[int, int], tuple[np.ndarray, float]] = {}  # (where, when) [m, s]
-        # each swing's shape: (vertical_fraction, rise_end, descend_start, apex height or None)
-        self._swing_vf: dict[tuple[int, int], tuple[float, float, float, float | None]] = {}
+        # each swing's shape: (vertical_fraction, rise_end, descend_start, apex height or None,
+        # timed from its lift-off)
+        self._swing_vf: dict[tuple[int, int], tuple[float, float, float, float | None, bool]] = {}
         # the stones a swing clears (None: terrain unknown, the apex rule of swing_trajectory)
         sw = self.config.swing
         nominal = reference.nominal_terrain() if sw.clearance else None
@@ -356,12 +357,11 @@ class LocomotionController:
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
                 sw = cfg.swing
-                s = phase.phase
-                if sw.from_liftoff:  # the swing's own clock: from its lift-off to the step's end
-                    T = max(phase.t_step_start_s + T - t_lift, DT_MIN_S)
-                    s = min((state.t - t_lift) / T, 1.0)
+                t_own = max(phase.t_step_start_s + T - t_lift, DT_MIN_S)  # from lift-off to step end
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
+                    own = sw.from_liftoff and swing_fits(sw, dist, t_own)
+                    T = t_own if own else T
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
                     top = None
                     if self._obstacles is not None:  # the apex and its timing clear the stones
@@ -372,8 +372,9 @@ class LocomotionController:
                         )
                         if clear is not None:
                             rise_end, descend_start, top = clear
-                    self._swing_vf[key] = (vf, rise_end, descend_start, top)
-                vf, rise_end, descend_start, top = self._swing_vf[key]
+                    self._swing_vf[key] = (vf, rise_end, descend_start, top, own)
+                vf, rise_end, descend_start, top, own = self._swing_vf[key]
+                T, s = (t_own, min((state.t - t_lift) / t_own, 1.0)) if own else (T, phase.phase)
                 apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
                 out[foot] = swing_trajectory(
                     p0, p1, T, s, apex, vf,

@@ -176,11 +176,17 @@ class SwingConfig:
             (seeds 9570-9599): 0.5 m/s 23 -> 22, 2.0 m/s 27 -> 24 of 30; the same and a search
             that stops 5 cm below a stone's nominal top: 22 and 23: not kept.
         from_liftoff: time each swing from the foot's measured lift-off to its step's end (the
-            swing's phase and duration), not from the step's start. A foot kept down past its
-            step's start (a lift-off hold, or the other foot landing late) otherwise lifts with
-            its reference already part way up and forward: at 0.5 m/s on seed 10236 a foot held
-            44 ms into a 0.14 s step left with its target 14 cm up and moving forward, rose 5 cm
-            while it moved 5 cm, and its toe struck the next stone's face 7 cm higher.
+            swing's phase and duration), not from the step's start, where that shorter swing
+            fits the leg's acceleration (:func:`swing_fits`); otherwise by the step. A foot kept
+            down past its step's start (a lift-off hold, or the other foot landing late)
+            otherwise lifts with its reference already part way up and forward: at 0.5 m/s on
+            seed 10236 a foot held 44 ms into a 0.14 s step left with its target 14 cm up and
+            moving forward, rose 5 cm while it moved 5 cm, and its toe struck the next stone's
+            face 7 cm higher. Timed from the lift-off whatever its length (decision seeds,
+            optimized mode, platforms 0.6-1.6 m, off -> on): 10200-10259 at 0.5 m/s 54 -> 58 of
+            60 (won 5, lost 1); 10400-10459 at 0.5 / 1.0 / 1.5 / 2.0 m/s 60 / 60 / 59 / 51 -> 59 /
+            60 / 59 / 46 (2.0 m/s: won 6, lost 11, 7 trunks tilted: the 0.1 s swings made
+            shorter still).
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
@@ -310,13 +316,29 @@ def swing_shape(config: SwingConfig, distance_m: float, duration_s: float) -> tu
     the durations [s] its vertical-only, rising and descending parts have in a swing of that period
     (the horizontal travel gets the extra time), and the vertical-only share shrinks to keep the
     horizontal acceleration within ``accel_max_mps2`` (:func:`vertical_fraction_for`)."""
-    scale = 1.0
-    if config.shape_period_s is not None and duration_s > config.shape_period_s:
-        scale = config.shape_period_s / duration_s
+    scale = _shape_scale(config, duration_s)
     vf = config.vertical_fraction * scale
     if config.accel_max_mps2 is not None:
         vf = vertical_fraction_for(distance_m, duration_s, vf, config.accel_max_mps2, config.quintic)
     return vf, config.rise_end * scale, 1.0 - (1.0 - config.descend_start) * scale
+
+
+def _shape_scale(config: SwingConfig, duration_s: float) -> float:
+    """How much of its duration a swing's vertical-only, rising and descending shares scale by
+    (``shape_period_s``: a long swing keeps the absolute times of a swing of that period)."""
+    if config.shape_period_s is not None and duration_s > config.shape_period_s:
+        return config.shape_period_s / duration_s
+    return 1.0
+
+
+def swing_fits(config: SwingConfig, distance_m: float, duration_s: float) -> bool:
+    """Whether a swing over ``distance_m`` in ``duration_s`` keeps its vertical-only share within
+    ``accel_max_mps2`` (:func:`swing_shape` need not shrink it to keep the leg's acceleration)."""
+    if config.accel_max_mps2 is None:
+        return True
+    vf = config.vertical_fraction * _shape_scale(config, duration_s)
+    bound = vertical_fraction_for(distance_m, duration_s, vf, config.accel_max_mps2, config.quintic)
+    return bound >= vf
 
 
 def smoothstep(s: float) -> tuple[float, float, float]:
