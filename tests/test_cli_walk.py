@@ -140,7 +140,8 @@ def _swing_start_jumps_m(log) -> np.ndarray:
 def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> None:
     """A 0.5 m/s course (seed 10236) whose feet are sometimes held down past their step's start:
     timed by the step, such a swing's first target is centimetres up and ahead (the test can
-    fail); with ``swing.from_liftoff`` every swing starts at its foot."""
+    fail); with ``swing.from_liftoff`` fewer swings start away from their foot (those whose
+    shorter swing would not fit the leg's acceleration still follow the step)."""
     course = tmp_path / "course.json"
     terrain = ["terrain", "--seed", "10236", "--stones", "8", "--platform", "1.4139", "-o", str(course)]
     assert main(terrain) == 0
@@ -151,5 +152,7 @@ def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> No
         main([*walk, *settings])
         with np.load(out / "log.npz") as log:
             jumps.append(_swing_start_jumps_m(log))
-    assert jumps[0].size > 10 and jumps[0].max() > 0.05
-    assert jumps[1].size > 10 and jumps[1].max() < 1e-3
+    assert jumps[0].size > 10 and jumps[1].size > 10
+    far = [int(np.sum(j > 0.03)) for j in jumps]
+    assert far[0] >= 2 and far[1] < far[0]
+    assert np.sum(jumps[1] < 1e-3) > np.sum(jumps[0] < 1e-3)

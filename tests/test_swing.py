@@ -319,3 +319,21 @@ def test_swing_gains_are_the_config_tuples() -> None:
     assert kp.tolist() == [1.0, 2.0, 3.0] and kd.tolist() == list(cfg.kd)
     assert kp_foot.tolist() == list(cfg.kp_foot) and kd_foot.tolist() == [0.5, 0.25, 0.125]
     assert cfg.gains is cfg.gains and not kp.flags.writeable  # made once, shared read-only
+
+
+def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
+    """``from_liftoff``: a foot lifting 44 ms into a 0.14 s step swings 0.19 m in the 96 ms left
+    (its horizontal third peaks at 5.77 D / (0.5 T)^2 = 476 m/s^2, within 500); 0.6 m in that
+    time would ask 1500, so that swing follows its step; off, every swing does."""
+    from afmpc.swing import liftoff_duration, swing_fits, swing_shape
+
+    on = SwingConfig(from_liftoff=True)
+    assert liftoff_duration(on, 0.19, 3.078 + 0.044, 3.078 + 0.14) == pytest.approx(0.096)
+    assert swing_fits(on, 0.19, 0.096) and not swing_fits(on, 0.6, 0.096)
+    assert liftoff_duration(on, 0.6, 3.122, 3.218) is None
+    assert liftoff_duration(on, 0.19, 3.3, 3.2) is None  # no time left
+    assert liftoff_duration(SwingConfig(), 0.19, 3.122, 3.218) is None
+    # the bound is the one swing_shape keeps: where it fits, the vertical-only share is whole
+    assert swing_shape(on, 0.19, 0.096)[0] == pytest.approx(on.vertical_fraction)
+    assert swing_shape(on, 0.6, 0.096)[0] < on.vertical_fraction
+    assert swing_fits(SwingConfig(accel_max_mps2=None), 5.0, 0.01)

@@ -16,13 +16,13 @@ from afmpc import step_events
 from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
 from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
-from afmpc.gait import DT_MAX_S, DT_MIN_S, GaitSchedule, Step
+from afmpc.gait import DT_MAX_S, GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
 from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
-from afmpc.swing import swing_fits, swing_force, swing_shape, swing_trajectory, touchdown_band_s
+from afmpc.swing import liftoff_duration, swing_force, swing_shape, swing_trajectory, touchdown_band_s
 from afmpc.types import CONTROLLERS, BodyTarget, RobotState
 from afmpc.wbc import Wbc
 
@@ -357,11 +357,11 @@ class LocomotionController:
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
             else:
                 sw = cfg.swing
-                t_own = max(phase.t_step_start_s + T - t_lift, DT_MIN_S)  # from lift-off to step end
+                t_end = phase.t_step_start_s + T
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                    own = sw.from_liftoff and swing_fits(sw, dist, t_own)
-                    T = t_own if own else T
+                    own = liftoff_duration(sw, dist, t_lift, t_end)
+                    T = T if own is None else own
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
                     top = None
                     if self._obstacles is not None:  # the apex and its timing clear the stones
@@ -372,9 +372,12 @@ class LocomotionController:
                         )
                         if clear is not None:
                             rise_end, descend_start, top = clear
-                    self._swing_vf[key] = (vf, rise_end, descend_start, top, own)
+                    self._swing_vf[key] = (vf, rise_end, descend_start, top, own is not None)
                 vf, rise_end, descend_start, top, own = self._swing_vf[key]
-                T, s = (t_own, min((state.t - t_lift) / t_own, 1.0)) if own else (T, phase.phase)
+                s = phase.phase
+                if own and t_end > t_lift:  # its own clock (the step QP may have resized the step)
+                    T = t_end - t_lift
+                    s = min((state.t - t_lift) / T, 1.0)
                 apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
                 out[foot] = swing_trajectory(
                     p0, p1, T, s, apex, vf,

@@ -182,11 +182,12 @@ class SwingConfig:
             otherwise lifts with its reference already part way up and forward: at 0.5 m/s on
             seed 10236 a foot held 44 ms into a 0.14 s step left with its target 14 cm up and
             moving forward, rose 5 cm while it moved 5 cm, and its toe struck the next stone's
-            face 7 cm higher. Timed from the lift-off whatever its length (decision seeds,
-            optimized mode, platforms 0.6-1.6 m, off -> on): 10200-10259 at 0.5 m/s 54 -> 58 of
-            60 (won 5, lost 1); 10400-10459 at 0.5 / 1.0 / 1.5 / 2.0 m/s 60 / 60 / 59 / 51 -> 59 /
-            60 / 59 / 46 (2.0 m/s: won 6, lost 11, 7 trunks tilted: the 0.1 s swings made
-            shorter still).
+            face 7 cm higher. Decision seeds, optimized mode, platforms 0.6-1.6 m, off -> on:
+            10200-10259 at 0.5 m/s 54 -> 54 of 60 (won 1, lost 1); 10400-10459 at 0.5 / 1.0 /
+            1.5 / 2.0 m/s 60 / 60 / 59 / 51 -> 59 / 59 / 58 / 54 (2.0 m/s won 3, lost none; touchdowns
+            off a top 6 -> 2): 284 of 300 either way, so it is off. Timed from the lift-off
+            whatever its length: 54 -> 58 (won 5, lost 1) and 59 / 60 / 59 / 46 (2.0 m/s won 6,
+            lost 11, 7 trunks tilted: the 0.1 s swings made shorter still), 286 of 300.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
@@ -329,6 +330,16 @@ def _shape_scale(config: SwingConfig, duration_s: float) -> float:
     if config.shape_period_s is not None and duration_s > config.shape_period_s:
         return config.shape_period_s / duration_s
     return 1.0
+
+
+def liftoff_duration(config: SwingConfig, distance_m: float, t_lift_s: float, t_end_s: float) -> float | None:
+    """The duration [s] of a swing timed from its lift-off at ``t_lift_s`` to its step's end
+    ``t_end_s`` (``from_liftoff``); None: it follows its step (the option off, no time left, or a
+    swing that short would not fit the leg's acceleration, :func:`swing_fits`)."""
+    duration = t_end_s - t_lift_s
+    if not config.from_liftoff or duration <= 0.0 or not swing_fits(config, distance_m, duration):
+        return None
+    return duration
 
 
 def swing_fits(config: SwingConfig, distance_m: float, duration_s: float) -> bool:
