@@ -70,13 +70,11 @@ def initial_guess(problem: TrajOptProblem, terrain: Terrain, selection: Footstep
         prev[s] = stance
         prev[sw] = target
     u = np.zeros((N, NU))
-    for l in range(S):
-        s = lay.stance_leg(l)
-        weight = -problem.params.mass_kg * problem.params.gravity[2]
-        u[start[l] : start[l + 1], force_index(s)] = [0.0, 0.0, weight]
-        D = lay.double_knots(l)  # a double support shares the weight
-        u[start[l] : start[l] + D, force_index(s)] = [0.0, 0.0, 0.5 * weight]
-        u[start[l] : start[l] + D, force_index(1 - s)] = [0.0, 0.0, 0.5 * weight]
+    contact = lay.contact()
+    weight = -problem.params.mass_kg * problem.params.gravity[2]
+    share = contact / contact.sum(axis=1, keepdims=True)  # the feet in support share the weight
+    for n in range(2):
+        u[:, force_index(n)] = np.outer(share[:, n], [0.0, 0.0, weight])
     q = np.tile(problem.model.nominal_q(), (N + 1, 1))
     for k in range(N + 1):
         for n in range(2):

@@ -168,11 +168,12 @@ class TrajOptProblem:
             cost += ca.sum2(c_int)
 
         # a double support's second foot (the one that lifts off later in the step, on P_{l-1})
-        double = [(k, l) for k, l in enumerate(step_of) if k - lay.step_start(l) < lay.double_knots(l)]
+        contact = lay.contact()
         for s, on_stone in ((0, False), (1, False), (0, True), (1, True)):
             cols = np.array([
-                k for k, l in double
-                if 1 - lay.stance_leg(l) == s and (l > 0 and lay.foothold_kind(l - 1) == "stone") == on_stone
+                k for k, l in enumerate(step_of)
+                if contact[k, s] and lay.stance_leg(l) != s
+                and (l > 0 and lay.foothold_kind(l - 1) == "stone") == on_stone
             ], dtype=int)
             if not cols.size:
                 continue
@@ -351,13 +352,10 @@ class TrajOptProblem:
 
         u_lo = np.zeros((N, NU))
         u_hi = np.zeros((N, NU))
-        for l in range(S):
-            s = lay.stance_leg(l)
-            k0 = lay.step_start(l)
-            double = slice(k0, k0 + lay.double_knots(l))
-            for n, rows in ((s, slice(k0, lay.step_start(l + 1))), (1 - s, double)):
-                for cols in (force_index(n), moment_index(n)):
-                    u_lo[rows, cols], u_hi[rows, cols] = -inf, inf
+        contact = lay.contact()
+        for n in range(2):  # a foot in support is free; a swinging one exerts nothing (eq. 9d)
+            for cols in (force_index(n), moment_index(n)):
+                u_lo[contact[:, n], cols], u_hi[contact[:, n], cols] = -inf, inf
         dt_lo = np.full(S, DT_MIN_S)
         dt_hi = np.full(S, DT_MAX_S)
         lbx = idx.pack(x_lo, pf_lo, q_lo, u_lo, dt_lo)

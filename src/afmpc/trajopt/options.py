@@ -311,6 +311,16 @@ class GaitLayout:
         """Knot at which step l starts (l = S: the final touchdown)."""
         return sum(self.knots[:l])
 
+    def contact(self) -> np.ndarray:
+        """(N, 2) bool: foot n supports the body over interval k (each step's stance foot, and the
+        other one over the step's double support)."""
+        out = np.zeros((self.n_intervals, 2), dtype=bool)
+        for l in range(self.n_steps):
+            k0, s = self.step_start(l), self.stance_leg(l)
+            out[k0 : k0 + self.knots[l], s] = True
+            out[k0 : k0 + self.double_knots(l), 1 - s] = True
+        return out
+
     def knot_times(self, step_dt: np.ndarray) -> np.ndarray:
         """(N+1,) knot times [s] for one dt per step (``step_dt`` (S,))."""
         return np.concatenate([[0.0], np.cumsum(np.repeat(step_dt, self.knots))])

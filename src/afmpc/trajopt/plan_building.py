@@ -31,10 +31,7 @@ def to_plan(
     v = problem.index.unpack(w)
     t = lay.knot_times(v["step_dt"])
     contact = np.zeros((N + 1, 2), dtype=np.int8)
-    for l in range(S):
-        k0 = lay.step_start(l)
-        contact[k0 : lay.step_start(l + 1), lay.stance_leg(l)] = 1
-        contact[k0 : k0 + lay.double_knots(l), 1 - lay.stance_leg(l)] = 1
+    contact[:N] = lay.contact()
     contact[N, lay.stance_leg(S)] = 1
     first = next((j for j in range(S + 1) if lay.foothold_kind(j) == "stone"), None)
     first_speed = float(v["x"][lay.step_start(first), 9]) if first is not None else float("nan")
