@@ -15,25 +15,25 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   half its period: one onto the stone halfway through the body's passage, one beside it (both
   feet on the stone), chosen where their two period terms sum lower (steps over about 0.34 s) or
   where the step is too slow for one single support (the period rule holds for each half).
-* Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least
-  ``min_runup_steps``), t_D the profile's time to the first selected stone and T_run = 5
-  ``DT_MAX_S``, the paper's longest step (0.25 s: the count of the former 0.25 m run-up steps at
-  1.5 m/s). Run-up steps at the stones' rhythm instead (0.3-0.4 s at 0.5 m/s) started from rest in
-  single support with a lateral fall the robot did not follow: on seeds 6000-6009 at 0.5 m/s all
-  10 fell on the start platform at 0.9 s; with 0.25 s steps seed 6000 walked the platform.
-  The touchdowns lie where the profile is at equal times. Where the last of them would lie beyond
-  the platform's usable front edge (a first stone far from the platform at a slow speed), they
-  are spread at equal times up to the edge instead (``ceil(t_E / T_run)``, t_E the profile's time
-  there) and the step off the platform leaves from the edge: its period is the profile's time
-  from there (within ``step_period_range_s``), with the knots of that period. Before, the NLP
-  had to hold that foothold at the edge while the step kept the run-up's 5 knots (at most 0.25 s
-  for 0.2-0.35 m at 0.5 m/s).
-  Decision seeds 10200-10259 (platforms 0.6-1.6 m): crossed 55 -> 54 of 60 at 0.5 m/s (won 1,
-  lost 2) and 60 -> 60 at 1.0 m/s, the median landing foot pitch 0.149 -> 0.110 and 0.106 ->
-  0.101 rad. It changes every layout at 0.5 m/s, 62 of 100 at 1.0 m/s and 3 of 100 at 1.5 and
-  2.0 m/s (seeds 7000-7099). The plan still reaches the first stone at 0.5-1.0 m/s for a 0.5 m/s
-  command (median 0.70, against 0.72): a 0.3 m single support over one point foot touches down
-  at least omega L / 2 = 0.8 m/s fast whatever its period.
+* Run-up: ``ceil(t_D / T_run) - 1`` touchdowns on the start platform (at least ``min_runup_steps``),
+  t_D the profile's time to the first selected stone and T_run = 5 ``DT_MAX_S``, the paper's longest
+  step (0.25 s: the count of the former 0.25 m run-up steps at 1.5 m/s). Run-up steps at the stones'
+  rhythm instead (0.3-0.4 s at 0.5 m/s) started from rest in single support with a lateral fall the
+  robot did not follow: on seeds 6000-6009 at 0.5 m/s all 10 fell on the start platform at 0.9 s;
+  with 0.25 s steps seed 6000 walked the platform. The touchdowns lie where the profile is at equal
+  times. Where the last of them would lie beyond the platform's usable front edge (a first stone far
+  from the platform at a slow speed), they are spread at equal times up to the edge instead
+  (``ceil(t_E / T_run)``, t_E the profile's time there) and the step off the platform leaves from
+  the edge: its period is the profile's time from there (within ``step_period_range_s``), with the
+  knots of that period. Before, the NLP had to hold that foothold at the edge while the step kept
+  the run-up's 5 knots (at most 0.25 s for 0.2-0.35 m at 0.5 m/s). Decision seeds 10200-10259
+  (platforms 0.6-1.6 m): crossed 55 -> 54 of 60 at 0.5 m/s (won 1, lost 2) and 60 -> 60 at 1.0 m/s,
+  the median landing foot pitch 0.149 -> 0.110 and 0.106 -> 0.101 rad. It changes every layout at
+  0.5 m/s, 62 of 100 at 1.0 m/s and 3 of 100 at 1.5 and 2.0 m/s (seeds 7000-7099), where it crossed
+  90 / 99 / 97 / 96 -> 91 / 99 / 97 / 95 of 100 at 0.5 / 1.0 / 1.5 / 2.0 m/s (landing pitch 0.148 ->
+  0.112 rad at 0.5 m/s). The plan still reaches the first stone at 0.5-1.0 m/s for a 0.5 m/s command
+  (median 0.70, against 0.72): a 0.3 m single support over one point foot touches down at least
+  omega L / 2 = 0.8 m/s fast whatever its period.
 * Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
   stays in [DT_MIN_S, DT_MAX_S] with one dt per step. That leaves a step little room to grow
   (its dt is near DT_MAX_S), and at 0.5 m/s the plans cross the stones at 0.54-0.58 m/s (seeds
