@@ -32,8 +32,8 @@ knots of every step; the gait layout (:class:`GaitLayout`) follows from it.
   0.5 m/s, 62 of 100 at 1.0 m/s and 3 of 100 at 1.5 and 2.0 m/s (seeds 7000-7099), where it crossed
   90 / 99 / 97 / 96 -> 91 / 99 / 97 / 95 of 100 at 0.5 / 1.0 / 1.5 / 2.0 m/s (landing pitch 0.148 ->
   0.112 rad at 0.5 m/s). The plan still reaches the first stone at 0.5-1.0 m/s for a 0.5 m/s command
-  (median 0.70, against 0.72): a 0.3 m single support over one point foot touches down at least
-  omega L / 2 = 0.8 m/s fast whatever its period.
+  (median 0.705 against 0.717 on seeds 10200-10259, 0.77 against 0.79 on 7000-7099): a 0.3 m single
+  support over one point foot touches down at least omega L / 2 = 0.8 m/s fast whatever its period.
 * Knots: each step takes :func:`afmpc.contact.knots_for_period` of its estimated period, so its dt
   stays in [DT_MIN_S, DT_MAX_S] with one dt per step. That leaves a step little room to grow
   (its dt is near DT_MAX_S), and at 0.5 m/s the plans cross the stones at 0.54-0.58 m/s (seeds
