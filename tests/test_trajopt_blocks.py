@@ -13,7 +13,7 @@ from afmpc.trajopt.cache import ProblemCache
 from afmpc.trajopt.footsteps import select_footsteps
 
 
-def _course() -> Terrain:
+def two_stone_course() -> Terrain:
     """A short course (two stones) so the expanded reference builds in seconds."""
     start = Stone(x=0.6, top=0.0, size_x=1.6, size_y=1.0, shape="flat")
     xs = start.x_max - 0.035 + 0.25 * np.arange(1, 3)
@@ -28,7 +28,7 @@ def _course() -> Terrain:
 def problem(request):
     options = TrajOptOptions(gravity_moment=request.param)
     cache = ProblemCache()
-    layout = select_footsteps(_course(), options, cache.model.nominal_com_height_m()).layout
+    layout = select_footsteps(two_stone_course(), options, cache.model.nominal_com_height_m()).layout
     return cache.problem(layout, options)
 
 

@@ -66,6 +66,8 @@ class SolverReport:
         full_speed_stone: where the plan's speed profile reaches the command: 0 by the touchdown
             on the first stepping stone, else the stone (index into the course's stones) of the
             first foothold at or past that point, -1 never.
+        derivatives: how the NLP that solved evaluated its derivative blocks, e.g. "derivatives
+            compiled (20 cached)" (:mod:`afmpc.trajopt.compiled`; "": not recorded).
     """
 
     solver: str = "ipopt"
@@ -78,6 +80,7 @@ class SolverReport:
     cost: float = float("nan")
     first_stone_speed_mps: float = float("nan")
     full_speed_stone: int = -1
+    derivatives: str = ""
 
 
 @dataclass(frozen=True)
@@ -352,6 +355,7 @@ class Plan:
             report_cost=np.float64(r.cost),
             report_first_stone_speed_mps=np.float64(r.first_stone_speed_mps),
             report_full_speed_stone=np.int64(r.full_speed_stone),
+            report_derivatives=np.str_(r.derivatives),
         )
 
     @classmethod
@@ -386,6 +390,7 @@ class Plan:
             cost=rep("cost", float("nan"), float),
             first_stone_speed_mps=rep("first_stone_speed_mps", float("nan"), float),
             full_speed_stone=rep("full_speed_stone", -1, int),
+            derivatives=rep("derivatives", "", str),
         )
         return cls(
             **{k: np.array(data[k]) for k in _ARRAY_KEYS},

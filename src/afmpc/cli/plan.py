@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     periods = " ".join(f"{T:.3f}" for T in plan.step_periods)
     print(f"course: {args.course} ({len(terrain.stepping_stones)} stones), speed {args.speed:g} m/s")
     print(f"ipopt: {r.status} in {r.iterations} iterations")
-    print(f"solve time: {r.solve_time_s:.3f} s (NLP build {r.build_time_s:.3f} s)")
+    print(f"solve time: {r.solve_time_s:.3f} s (NLP build {r.build_time_s:.3f} s; {r.derivatives})")
     print(f"step periods [s]: {periods}")
     print(f"knots per step: {' '.join(str(int(n)) for n in plan.step_knots)}")
     double = plan.step_knots - plan.step_swing_knots

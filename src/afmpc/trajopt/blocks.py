@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from afmpc.trajopt.compiled import CompileReport, compile_functions
+
 
 @dataclass(frozen=True)
 class Block:
@@ -79,40 +81,55 @@ class BlockDerivatives:
         idx = block.z_index
         return ca.reshape(self.w[idx.ravel(order="F").tolist()], idx.shape[0], idx.shape[1])
 
-    def functions(self, f: ca.MX, g: ca.MX) -> dict[str, ca.Function]:
-        """IPOPT's ``grad_f``, ``jac_g`` and ``hess_lag`` for the NLP (f, g) built from the blocks."""
+    def functions(
+        self, f: ca.MX, g: ca.MX, compiled: bool = False, report: CompileReport | None = None
+    ) -> dict[str, ca.Function]:
+        """IPOPT's ``grad_f``, ``jac_g`` and ``hess_lag`` for the NLP (f, g) built from the blocks;
+        ``compiled``: each block's derivative functions compiled to C
+        (:func:`afmpc.trajopt.compiled.compile_functions`, which fills in ``report``)."""
         n_g = g.shape[0]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
-        jac_rows, jac_cols, jac_vals = [], [], []
-        hess_rows, hess_cols, hess_vals, hess_keep = [], [], [], []
-        grad_idx, grad_vals = [], []
+        # each block's Jacobian, Lagrangian Hessian (upper triangle in w's order) and gradient,
+        # as SX functions of its nonzeros with their (row, column) in the block
+        parts: list[tuple[Block, str, ca.Function, np.ndarray, np.ndarray]] = []
         for b in self.blocks:
             n_z, n_p = b.fn.size1_in(0), b.fn.size1_in(1)
             z, pp = ca.SX.sym("z", n_z), ca.SX.sym("p", n_p)
             lam, sig = ca.SX.sym("lam", b.m), ca.SX.sym("sigma")
             g_b, c_b = b.fn(z, pp)
-            z_mx, lam_b = self._z(b), ca.reshape(lam_g[b.g_row : b.g_row + b.m * b.calls], b.m, b.calls)
-            # Jacobian: block rows i of call c are g rows g_row + m c + i; columns are z's indices
-            fJ, r, c = _nonzero_function("block_jac", [z, pp], ca.jacobian(g_b, z))
-            if r.size:
-                jac_vals.append(ca.vec(fJ.map(b.calls)(z_mx, b.params)))
+            H, _ = ca.hessian(sig * c_b + ca.dot(lam, g_b), z)
+            for kind, inputs, expr in (
+                ("jac", [z, pp], ca.jacobian(g_b, z)),
+                ("hess", [z, pp, sig, lam], H),
+                ("grad", [z, pp], ca.gradient(c_b, z)),
+            ):
+                fn, r, c = _nonzero_function(f"{b.fn.name()}_{kind}", inputs, expr)
+                if r.size:
+                    parts.append((b, kind, fn, r, c))
+        fns = [p[2] for p in parts]
+        if compiled:
+            fns = compile_functions(fns, report)
+        jac_rows, jac_cols, jac_vals = [], [], []
+        hess_rows, hess_cols, hess_vals, hess_keep = [], [], [], []
+        grad_idx, grad_vals = [], []
+        for (b, kind, _, r, c), fn in zip(parts, fns, strict=True):
+            z_mx, mapped = self._z(b), fn.map(b.calls)
+            if kind == "jac":  # block rows i of call k are g rows g_row + m k + i; columns z's
+                jac_vals.append(ca.vec(mapped(z_mx, b.params)))
                 calls = np.arange(b.calls)
                 jac_rows.append((b.g_row + b.m * calls[None, :] + r[:, None]).ravel(order="F"))
                 jac_cols.append(b.z_index[c, :].ravel(order="F"))
-            # Lagrangian Hessian: sigma cost + lam^T g of the block, upper triangle in w's order
-            H, _ = ca.hessian(sig * c_b + ca.dot(lam, g_b), z)
-            fH, r, c = _nonzero_function("block_hess", [z, pp, sig, lam], H)
-            if r.size:
-                hess_vals.append(ca.vec(fH.map(b.calls)(z_mx, b.params, lam_f, lam_b)))
+            elif kind == "hess":
+                lam_b = ca.reshape(lam_g[b.g_row : b.g_row + b.m * b.calls], b.m, b.calls)
+                hess_vals.append(ca.vec(mapped(z_mx, b.params, lam_f, lam_b)))
                 gr, gc = b.z_index[r, :].ravel(order="F"), b.z_index[c, :].ravel(order="F")
                 hess_rows.append(np.minimum(gr, gc))
                 hess_cols.append(np.maximum(gr, gc))
                 # H_w[i, j] sums the block's H[a, b] with z_a = w_i, z_b = w_j: the upper triangle
                 # takes the entries with i <= j (their mirror images are the lower triangle's)
                 hess_keep.append(gr <= gc)
-            fG, r, _ = _nonzero_function("block_grad", [z, pp], ca.gradient(c_b, z))
-            if r.size:
-                grad_vals.append(ca.vec(fG.map(b.calls)(z_mx, b.params)))
+            else:
+                grad_vals.append(ca.vec(mapped(z_mx, b.params)))
                 grad_idx.append(b.z_index[r, :].ravel(order="F"))
         for row, A in self._linear:
             r, c = A.sparsity().get_triplet()

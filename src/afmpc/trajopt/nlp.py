@@ -23,6 +23,7 @@ from afmpc.model import RobotModel
 from afmpc.plan import Plan, SolverReport
 from afmpc.terrain import Terrain
 from afmpc.trajopt.blocks import Block, BlockDerivatives
+from afmpc.trajopt.compiled import CompileReport
 from afmpc.trajopt.footsteps import FootstepSelection, select_footsteps
 from afmpc.trajopt.functions import (
     interval_block,
@@ -260,7 +261,9 @@ class TrajOptProblem:
         }
         #: The NLP (MX: x, p, f, g) and IPOPT's derivative functions of it (grad_f, jac_g, hess_lag).
         self.nlp = nlp
-        self.derivatives = derivatives.functions(cost, g_all)
+        #: How the derivative blocks were made (compiled, loaded from the cache, interpreted).
+        self.compile_report = CompileReport()
+        self.derivatives = derivatives.functions(cost, g_all, o.compiled_derivatives, self.compile_report)
         opts = {"ipopt": ipopt, "print_time": False, **self.derivatives}
         self.solver = ca.nlpsol("trajopt", "ipopt", nlp, opts)
         self.n_constraints = int(self._g_lb.size)
@@ -402,6 +405,7 @@ class TrajOptProblem:
             build_time_s=self.build_time_s,
             max_violation=viol,
             cost=float(sol["f"]),
+            derivatives=self.compile_report.summary,
         )
         if not report.success:
             raise SolverError(

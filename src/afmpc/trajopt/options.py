@@ -171,6 +171,10 @@ class TrajOptOptions:
     """IPOPT wall-clock limit."""
     first_stance_leg: int = 0
     """Stance foot of the first step: 0 = left (the right foot steps first), 1 = right."""
+    compiled_derivatives: bool = True
+    """Compile the NLP's derivative blocks to C with the system's C compiler, once, into the user
+    cache folder (:mod:`afmpc.trajopt.compiled`); the same plan, bit for bit, from a faster solve.
+    False, or no compiler: CasADi's virtual machine evaluates them."""
 
     @property
     def step_period_range_s(self) -> tuple[float, float]:
@@ -196,7 +200,7 @@ class TrajOptOptions:
 
         if not isinstance(self.limits, ContactLimits):
             raise bad("limits", "a ContactLimits")
-        flags = ("gravity_moment", "step_to")
+        flags = ("gravity_moment", "step_to", "compiled_derivatives")
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) != (f.name in flags):
