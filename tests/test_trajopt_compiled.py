@@ -74,7 +74,8 @@ def test_a_damaged_library_is_compiled_again(cache_folder) -> None:
     assert libs
     libs[0].write_bytes(b"not a shared library")
     report = _problem(True).compile_report
-    assert report.compiled == 1 and report.interpreted == 0, report
+    # that block's derivatives (one to three functions) are compiled again, the others loaded
+    assert 1 <= report.compiled <= 3 and report.loaded > 0 and report.interpreted == 0, report
     assert libs[0].stat().st_size > 100
 
 

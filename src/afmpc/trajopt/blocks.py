@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from afmpc.trajopt.compiled import CompileReport, compile_functions
+from afmpc.trajopt.compiled import CompileReport, Derivative, cached_derivatives
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,26 @@ def _nonzero_function(name: str, inputs: list, expr: ca.SX) -> tuple[ca.Function
     return ca.Function(name, inputs, [expr.nz[:]]), np.asarray(rows, int), np.asarray(cols, int)
 
 
+def block_derivatives(fn: ca.Function) -> list[Derivative]:
+    """A block's Jacobian, Lagrangian Hessian (sigma cost + lam^T g) and cost gradient with
+    respect to its z, each as an SX function of its structural nonzeros with their (row, column)
+    in the block (an all-zero derivative is left out)."""
+    z, pp = ca.SX.sym("z", fn.size1_in(0)), ca.SX.sym("p", fn.size1_in(1))
+    lam, sig = ca.SX.sym("lam", fn.size1_out(0)), ca.SX.sym("sigma")
+    g_b, c_b = fn(z, pp)
+    H, _ = ca.hessian(sig * c_b + ca.dot(lam, g_b), z)
+    out = []
+    for kind, inputs, expr in (
+        ("jac", [z, pp], ca.jacobian(g_b, z)),
+        ("hess", [z, pp, sig, lam], H),
+        ("grad", [z, pp], ca.gradient(c_b, z)),
+    ):
+        f, r, c = _nonzero_function(f"{fn.name()}_{kind}", inputs, expr)
+        if r.size:
+            out.append((kind, f, r, c))
+    return out
+
+
 class BlockDerivatives:
     """The NLP's derivative functions (:meth:`functions`) from its blocks and linear rows."""
 
@@ -85,34 +105,20 @@ class BlockDerivatives:
         self, f: ca.MX, g: ca.MX, compiled: bool = False, report: CompileReport | None = None
     ) -> dict[str, ca.Function]:
         """IPOPT's ``grad_f``, ``jac_g`` and ``hess_lag`` for the NLP (f, g) built from the blocks;
-        ``compiled``: each block's derivative functions compiled to C
-        (:func:`afmpc.trajopt.compiled.compile_functions`, which fills in ``report``)."""
+        ``compiled``: each block's derivative functions compiled to C and kept on disk
+        (:func:`afmpc.trajopt.compiled.cached_derivatives`, which fills in ``report``)."""
         n_g = g.shape[0]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
-        # each block's Jacobian, Lagrangian Hessian (upper triangle in w's order) and gradient,
-        # as SX functions of its nonzeros with their (row, column) in the block
-        parts: list[tuple[Block, str, ca.Function, np.ndarray, np.ndarray]] = []
-        for b in self.blocks:
-            n_z, n_p = b.fn.size1_in(0), b.fn.size1_in(1)
-            z, pp = ca.SX.sym("z", n_z), ca.SX.sym("p", n_p)
-            lam, sig = ca.SX.sym("lam", b.m), ca.SX.sym("sigma")
-            g_b, c_b = b.fn(z, pp)
-            H, _ = ca.hessian(sig * c_b + ca.dot(lam, g_b), z)
-            for kind, inputs, expr in (
-                ("jac", [z, pp], ca.jacobian(g_b, z)),
-                ("hess", [z, pp, sig, lam], H),
-                ("grad", [z, pp], ca.gradient(c_b, z)),
-            ):
-                fn, r, c = _nonzero_function(f"{b.fn.name()}_{kind}", inputs, expr)
-                if r.size:
-                    parts.append((b, kind, fn, r, c))
-        fns = [p[2] for p in parts]
+        fns = [b.fn for b in self.blocks]
         if compiled:
-            fns = compile_functions(fns, report)
+            derived = cached_derivatives(fns, block_derivatives, report)
+        else:
+            derived = [block_derivatives(fn) for fn in fns]
+        parts = [(b, *d) for b, ds in zip(self.blocks, derived, strict=True) for d in ds]
         jac_rows, jac_cols, jac_vals = [], [], []
         hess_rows, hess_cols, hess_vals, hess_keep = [], [], [], []
         grad_idx, grad_vals = [], []
-        for (b, kind, _, r, c), fn in zip(parts, fns, strict=True):
+        for b, kind, fn, r, c in parts:
             z_mx, mapped = self._z(b), fn.map(b.calls)
             if kind == "jac":  # block rows i of call k are g rows g_row + m k + i; columns z's
                 jac_vals.append(ca.vec(mapped(z_mx, b.params)))
