@@ -61,7 +61,7 @@ class CompileReport:
     def summary(self) -> str:
         """One line for a plan report, e.g. 'derivatives compiled (20 cached)'."""
         if not (self.loaded or self.compiled):
-            why = f" ({self.reasons[0]})" if self.reasons else ""
+            why = f": {self.reasons[0]}" if self.reasons else ""
             return f"derivatives in CasADi's virtual machine{why}"
         parts = [f"{self.loaded} cached"] if self.loaded else []
         if self.compiled:
