@@ -140,13 +140,14 @@ def _swing_start_jumps_m(log) -> np.ndarray:
 def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> None:
     """A 0.5 m/s course (seed 10236) whose feet are sometimes held down past their step's start:
     timed by the step, such a swing's first target is centimetres up and ahead (the test can
-    fail); with ``swing.from_liftoff`` fewer swings start away from their foot (those whose
-    shorter swing would not fit the leg's acceleration still follow the step)."""
+    fail); with ``swing.from_liftoff`` (the default) fewer swings start away from their foot
+    (those lifting within their vertical-only share, or whose shorter swing would not fit the
+    leg's acceleration, still follow the step)."""
     course = tmp_path / "course.json"
     terrain = ["terrain", "--seed", "10236", "--stones", "8", "--platform", "1.4139", "-o", str(course)]
     assert main(terrain) == 0
     jumps = []
-    for settings in ([], ["--set", "swing.from_liftoff=true"]):
+    for settings in (["--set", "swing.from_liftoff=false"], []):
         out = tmp_path / f"walk{len(settings)}"
         walk = ["walk", "--terrain", str(course), "--speed", "0.5", "--duration", "4", "-o", str(out)]
         main([*walk, *settings])

@@ -332,7 +332,12 @@ def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
     assert swing_fits(on, 0.19, 0.096) and not swing_fits(on, 0.6, 0.096)
     assert liftoff_duration(on, 0.6, 3.122, 3.218) is None
     assert liftoff_duration(on, 0.19, 3.3, 3.2) is None  # no time left
-    assert liftoff_duration(SwingConfig(), 0.19, 3.122, 3.218) is None
+    assert liftoff_duration(SwingConfig(from_liftoff=False), 0.19, 3.122, 3.218) is None
+    # lifting while the step-timed reference only rises (phase 0.2 of 0.25 vertical-only): the step's
+    assert liftoff_duration(on, 0.19, 3.106, 3.218, lift_phase=0.2, step_vertical_fraction=0.25) is None
+    assert liftoff_duration(on, 0.19, 3.122, 3.218, lift_phase=0.31, step_vertical_fraction=0.25) == (
+        pytest.approx(0.096)
+    )
     # the bound is the one swing_shape keeps: where it fits, the vertical-only share is whole
     assert swing_shape(on, 0.19, 0.096)[0] == pytest.approx(on.vertical_fraction)
     assert swing_shape(on, 0.6, 0.096)[0] < on.vertical_fraction

@@ -175,19 +175,15 @@ class SwingConfig:
             platform's top is not perturbed; no band and no late-foot search below a platform's top
             (seeds 9570-9599): 0.5 m/s 23 -> 22, 2.0 m/s 27 -> 24 of 30; the same and a search
             that stops 5 cm below a stone's nominal top: 22 and 23: not kept.
-        from_liftoff: time each swing from the foot's measured lift-off to its step's end (the
-            swing's phase and duration), not from the step's start, where that shorter swing
-            fits the leg's acceleration (:func:`swing_fits`); otherwise by the step. A foot kept
-            down past its step's start (a lift-off hold, or the other foot landing late)
-            otherwise lifts with its reference already part way up and forward: at 0.5 m/s on
-            seed 10236 a foot held 44 ms into a 0.14 s step left with its target 14 cm up and
-            moving forward, rose 5 cm while it moved 5 cm, and its toe struck the next stone's
-            face 7 cm higher. Decision seeds, optimized mode, platforms 0.6-1.6 m, off -> on:
-            10200-10259 at 0.5 m/s 54 -> 54 of 60 (won 1, lost 1); 10400-10459 at 0.5 / 1.0 /
-            1.5 / 2.0 m/s 60 / 60 / 59 / 51 -> 59 / 59 / 58 / 54 (2.0 m/s won 3, lost none; touchdowns
-            off a top 6 -> 2): 284 of 300 either way, so it is off. Timed from the lift-off
-            whatever its length: 54 -> 58 (won 5, lost 1) and 59 / 60 / 59 / 46 (2.0 m/s won 6,
-            lost 11, 7 trunks tilted: the 0.1 s swings made shorter still), 286 of 300.
+        from_liftoff: time a swing from the foot's measured lift-off to its step's end when the
+            foot lifts after its step-timed reference has left the vertical-only part (it would
+            pull the foot forward at once: on seed 10236 at 0.5 m/s a foot kept down 44 ms into a
+            0.14 s step rose 5 cm while it moved 5 cm, and its toe struck the next stone's face)
+            and that shorter swing fits the leg's acceleration (:func:`swing_fits`). Decision
+            seeds, optimized, platforms 0.6-1.6 m, off -> on: 10500-10559 at 0.5 / 1.0 / 1.5 /
+            2.0 m/s 55 / 60 / 60 / 52 -> 58 / 60 / 60 / 52, 10400-10459 60 / 60 / 59 / 51 (no run
+            changed outcome), 10200-10259 at 0.5 m/s 54 -> 56. Without the vertical-only test:
+            10500 60/60/58/50, 10400 59/59/58/54, 10200 54; unbounded as well: 10400 59/60/59/46.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
@@ -222,7 +218,7 @@ class SwingConfig:
     lift_min_m: float = 0.04
     touchdown_band_m: float = 0.05
     touchdown_band_share: float = 0.5
-    from_liftoff: bool = False
+    from_liftoff: bool = True
 
     @cached_property
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -332,14 +328,18 @@ def _shape_scale(config: SwingConfig, duration_s: float) -> float:
     return 1.0
 
 
-def liftoff_duration(config: SwingConfig, distance_m: float, t_lift_s: float, t_end_s: float) -> float | None:
-    """The duration [s] of a swing timed from its lift-off at ``t_lift_s`` to its step's end
-    ``t_end_s`` (``from_liftoff``); None: it follows its step (the option off, no time left, or a
-    swing that short would not fit the leg's acceleration, :func:`swing_fits`)."""
+def liftoff_duration(
+    config: SwingConfig, distance_m: float, t_lift_s: float, t_end_s: float, lift_phase: float = 1.0,
+    step_vertical_fraction: float = 0.0,
+) -> float | None:
+    """The duration [s] of a swing timed from its lift-off at ``t_lift_s``, at phase ``lift_phase``
+    of its step, to the step's end ``t_end_s`` (``from_liftoff``); None: it follows its step (the
+    option off, a lift-off within the step-timed swing's vertical-only share
+    ``step_vertical_fraction``, no time left, or a swing too short for the leg, :func:`swing_fits`)."""
     duration = t_end_s - t_lift_s
-    if not config.from_liftoff or duration <= 0.0 or not swing_fits(config, distance_m, duration):
+    if not config.from_liftoff or lift_phase <= step_vertical_fraction or duration <= 0.0:
         return None
-    return duration
+    return duration if swing_fits(config, distance_m, duration) else None
 
 
 def swing_fits(config: SwingConfig, distance_m: float, duration_s: float) -> bool:
