@@ -21,7 +21,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "Kino-dynamic adaptive-frequency trajectory optimization (paper section III-B) of a "
             "stepping-stone course, solved with CasADi + IPOPT on the course's nominal map (stone "
             "centres only). Writes the plan (.npz) that the MPC and whole-body controller track, "
-            "and prints the solve time, IPOPT status, step periods and worst constraint violation."
+            "and prints the solve time, IPOPT status, step periods and worst constraint violation. "
+            "Where a C compiler is installed, the first plan of an option set compiles the NLP's "
+            "derivative blocks into ~/.cache/afmpc (a few seconds, once; AFMPC_CACHE_DIR moves it, "
+            "CC picks the compiler, --set plan.compiled_derivatives=false keeps CasADi's virtual "
+            "machine): the same plan, solved faster."
         ),
     )
     p.add_argument("course", metavar="COURSE.json", type=Path,
