@@ -328,16 +328,16 @@ def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
     from afmpc.swing import liftoff_duration, swing_fits, swing_shape
 
     on = SwingConfig(from_liftoff=True)
-    assert liftoff_duration(on, 0.19, 3.078 + 0.044, 3.078 + 0.14) == pytest.approx(0.096)
+    t0 = 3.078  # the step's start; it ends at t0 + 0.14
+    assert liftoff_duration(on, 0.19, t0, t0 + 0.044, t0 + 0.14) == pytest.approx(0.096)
     assert swing_fits(on, 0.19, 0.096) and not swing_fits(on, 0.6, 0.096)
-    assert liftoff_duration(on, 0.6, 3.122, 3.218) is None
-    assert liftoff_duration(on, 0.19, 3.3, 3.2) is None  # no time left
-    assert liftoff_duration(SwingConfig(from_liftoff=False), 0.19, 3.122, 3.218) is None
-    # lifting while the step-timed reference only rises (phase 0.2 of 0.25 vertical-only): the step's
-    assert liftoff_duration(on, 0.19, 3.106, 3.218, lift_phase=0.2, step_vertical_fraction=0.25) is None
-    assert liftoff_duration(on, 0.19, 3.122, 3.218, lift_phase=0.31, step_vertical_fraction=0.25) == (
-        pytest.approx(0.096)
-    )
+    assert liftoff_duration(on, 0.6, t0, t0 + 0.044, t0 + 0.14) is None
+    assert liftoff_duration(on, 0.19, t0, t0 + 0.15, t0 + 0.14) is None  # no time left
+    assert liftoff_duration(SwingConfig(from_liftoff=False), 0.19, t0, t0 + 0.044, t0 + 0.14) is None
+    # a lift-off while the step-timed reference only rises (its first quarter): the step's clock
+    assert swing_shape(on, 0.19, 0.14)[0] == pytest.approx(0.25)
+    assert liftoff_duration(on, 0.19, t0, t0 + 0.034, t0 + 0.14) is None
+    assert liftoff_duration(on, 0.19, t0, t0 + 0.036, t0 + 0.14) == pytest.approx(0.104)
     # the bound is the one swing_shape keeps: where it fits, the vertical-only share is whole
     assert swing_shape(on, 0.19, 0.096)[0] == pytest.approx(on.vertical_fraction)
     assert swing_shape(on, 0.6, 0.096)[0] < on.vertical_fraction

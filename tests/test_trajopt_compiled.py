@@ -4,10 +4,15 @@ planner that still plans without a compiler or with a damaged library."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from test_trajopt_blocks import two_stone_course as _course
 
+from afmpc.cli import main
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
 from afmpc.trajopt.cache import ProblemCache
 from afmpc.trajopt.compiled import compiler
@@ -85,7 +90,7 @@ def test_no_compiler_plans_in_the_virtual_machine(monkeypatch, tmp_path) -> None
     problem = _problem(True)
     report = problem.compile_report
     assert report.compiled == report.loaded == 0 and report.interpreted > 0
-    assert "no C compiler" in report.summary
+    assert "CC='no-such-compiler-afmpc' not found" in report.summary
     plan = problem.solve(_course())
     assert plan.report.success and "virtual machine" in plan.report.derivatives
 
@@ -97,3 +102,56 @@ def test_a_failing_compiler_leaves_the_blocks_interpreted(monkeypatch, tmp_path)
     assert report.interpreted > 0 and report.compiled == 0
     assert "false exited 1" in report.summary
     assert not list((tmp_path / "trajopt").glob("*.so"))
+
+
+@needs_cc
+def test_a_damaged_manifest_is_built_again(cache_folder) -> None:
+    _problem(True)
+    manifests = sorted((cache_folder / "trajopt").glob("*.npz"))
+    manifests[0].write_bytes(manifests[0].read_bytes()[:50])  # truncated
+    report = _problem(True).compile_report
+    assert 1 <= report.compiled <= 3 and report.interpreted == 0, report
+
+
+@needs_cc
+def test_an_unusable_cache_folder_plans_in_the_virtual_machine(monkeypatch, tmp_path) -> None:
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    monkeypatch.setenv("AFMPC_CACHE_DIR", str(blocker))  # its trajopt/ cannot be made
+    problem = _problem(True)
+    assert problem.compile_report.interpreted > 0 and problem.compile_report.compiled == 0
+    assert "cache folder" in problem.compile_report.summary
+    assert problem.solve(_course()).report.success
+
+
+@needs_cc
+@pytest.mark.parametrize("cc, why", [("true", "wrote no library"), ("", None)])
+def test_odd_compiler_commands(monkeypatch, tmp_path, cc, why) -> None:
+    monkeypatch.setenv("AFMPC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", cc)  # "" counts as unset: the default compiler
+    report = _problem(True).compile_report
+    if why is None:
+        assert report.compiled > 0 and report.interpreted == 0, report
+    else:
+        assert report.compiled == 0 and why in report.summary
+
+
+@needs_cc
+def test_two_processes_building_at_once_share_one_build(tmp_path) -> None:
+    """Two cold ``afmpc plan`` runs started together on an empty cache folder: one builds each
+    block while the other waits for its lock and loads it; both plans are the same."""
+    course = tmp_path / "course.json"
+    assert main(["terrain", "--seed", "11", "--stones", "2", "-o", str(course)]) == 0
+    env = {**os.environ, "AFMPC_CACHE_DIR": str(tmp_path / "cache"), "OPENBLAS_NUM_THREADS": "1"}
+    cli = "import sys; from afmpc.cli import main; sys.exit(main(sys.argv[1:]))"
+    cmd = [sys.executable, "-c", cli, "plan", str(course), "-o"]
+    runs = [
+        subprocess.Popen([*cmd, str(tmp_path / f"p{k}.npz")], env=env, stdout=subprocess.PIPE, text=True)
+        for k in range(2)
+    ]
+    outputs = [r.communicate(timeout=300)[0] for r in runs]
+    assert [r.returncode for r in runs] == [0, 0], outputs
+    assert not any("virtual machine" in o or "interpreted" in o for o in outputs), outputs
+    plans = [np.load(tmp_path / f"p{k}.npz") for k in range(2)]
+    for key in ("x", "u", "dt", "q", "p_foot"):
+        np.testing.assert_array_equal(plans[0][key], plans[1][key])

@@ -360,8 +360,7 @@ class LocomotionController:
                 t_end = phase.t_step_start_s + T
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                    step_vf = swing_shape(sw, dist, T)[0]  # the step-timed swing's
-                    own = liftoff_duration(sw, dist, t_lift, t_end, phase.phase, step_vf)
+                    own = liftoff_duration(sw, dist, phase.t_step_start_s, t_lift, t_end)
                     T = T if own is None else own
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
                     top = None

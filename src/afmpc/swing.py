@@ -329,15 +329,15 @@ def _shape_scale(config: SwingConfig, duration_s: float) -> float:
 
 
 def liftoff_duration(
-    config: SwingConfig, distance_m: float, t_lift_s: float, t_end_s: float, lift_phase: float = 1.0,
-    step_vertical_fraction: float = 0.0,
+    config: SwingConfig, distance_m: float, t_start_s: float, t_lift_s: float, t_end_s: float
 ) -> float | None:
-    """The duration [s] of a swing timed from its lift-off at ``t_lift_s``, at phase ``lift_phase``
-    of its step, to the step's end ``t_end_s`` (``from_liftoff``); None: it follows its step (the
-    option off, a lift-off within the step-timed swing's vertical-only share
-    ``step_vertical_fraction``, no time left, or a swing too short for the leg, :func:`swing_fits`)."""
-    duration = t_end_s - t_lift_s
-    if not config.from_liftoff or lift_phase <= step_vertical_fraction or duration <= 0.0:
+    """The duration [s] of a swing timed from its lift-off at ``t_lift_s`` to its step's end (the
+    step spans ``t_start_s``-``t_end_s``); None: by the step (the option off, a lift-off within the
+    step-timed swing's vertical-only share, no time left, or too short, :func:`swing_fits`)."""
+    step_s, duration = t_end_s - t_start_s, t_end_s - t_lift_s
+    if not config.from_liftoff or duration <= 0.0 or step_s <= 0.0:
+        return None
+    if (t_lift_s - t_start_s) / step_s <= swing_shape(config, distance_m, step_s)[0]:
         return None
     return duration if swing_fits(config, distance_m, duration) else None
 

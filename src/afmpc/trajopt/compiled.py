@@ -15,13 +15,20 @@ CasADi version and the compiler's command, so a changed model or option compiles
 written under temporary names and renamed, so parallel sweep workers can share the folder.
 
 Environment: ``AFMPC_CACHE_DIR`` (default ``$XDG_CACHE_HOME/afmpc`` or ``~/.cache/afmpc``);
-``CC`` (default ``cc``, then ``gcc``, ``clang``): the compiler.
+``CC`` (default ``cc``, then ``gcc``, ``clang``): the compiler's command (it may carry words,
+e.g. ``ccache gcc``). A block is built by one process at a time (a lock file per block, where
+``fcntl`` exists); a second waits and loads what the first built. A library is checked against
+the SHA-256 the manifest keeps before it is loaded (a truncated file would crash the process).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import inspect
 import os
+import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -42,7 +49,8 @@ Derivative = tuple[str, ca.Function, np.ndarray, np.ndarray]
 #: -O2 (0.79 ms per 100 calls both) and compiles in 1.9 s instead of 2.4 s; -O0 is 2x slower.
 #: No contraction of a * b + c into one fused multiply-add (GCC's default on FMA machines, e.g.
 #: aarch64): the virtual machine rounds the product, so must the library.
-CFLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
+#: "-x c": the generated file is C whatever the compiler (g++ would mangle the names).
+CFLAGS = ("-x", "c", "-O1", "-ffp-contract=off", "-fPIC", "-shared")
 #: A compile taking longer than this is abandoned (the block stays in the virtual machine) [s].
 COMPILE_TIMEOUT_S = 120.0
 
@@ -80,64 +88,126 @@ def cache_dir() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "afmpc"
 
 
-def compiler() -> str | None:
-    """Path of the C compiler to use, or None: ``$CC`` if set (None if it is not found), else the
-    first of cc, gcc, clang found on the PATH."""
-    cc = os.environ.get("CC")
-    if cc is not None:
-        return shutil.which(cc)
+def compiler() -> list[str] | None:
+    """The C compiler's command, or None: ``$CC`` if set and found (split into words), else the
+    first of cc, gcc, clang on the PATH."""
+    return _compiler()[0]
+
+
+def _compiler() -> tuple[list[str] | None, str]:
+    """(command or None, why None)."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        words = shlex.split(cc)
+        path = shutil.which(words[0])
+        return ([path, *words[1:]], "") if path else (None, f"CC={cc!r} not found")
     for name in ("cc", "gcc", "clang"):
         path = shutil.which(name)
         if path:
-            return path
-    return None
+            return [path], ""
+    return None, "no C compiler found (set CC)"
 
 
-def _key(fn: ca.Function, cc: str) -> str:
+def _key(fn: ca.Function, cc: list[str], make: Callable) -> str:
+    """What the block's libraries depend on: its function, the code that derives and generates
+    them (this module and ``make``'s), CasADi, the compiler's command and the machine."""
     h = hashlib.sha256()
-    h.update(ca.__version__.encode())
-    h.update(" ".join((cc, *CFLAGS)).encode())
+    for part in (ca.__version__, platform.machine(), " ".join((*cc, *CFLAGS))):
+        h.update(part.encode() + b"\0")
+    for source in {__file__, inspect.getsourcefile(make)}:
+        h.update(Path(source).read_bytes() if source else b"")
     h.update(fn.serialize().encode())
     return h.hexdigest()[:24]
 
 
-def _build(fn: ca.Function, cc: str, folder: Path, lib: Path) -> str | None:
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _replace_durably(src: Path | str, dst: Path) -> None:
+    """Rename ``src`` to ``dst`` once its bytes are on disk (a reader sees all of it or nothing)."""
+    with open(src, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(src, dst)
+
+
+def _build(fn: ca.Function, cc: list[str], folder: Path, lib: Path) -> str | None:
     """Generate and compile ``fn`` into ``lib``; None on success, else why not."""
     gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
     gen.add(fn)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        src = Path(tmp) / f"{fn.name()}.c"
-        src.write_text(gen.dump())
-        out = Path(tmp) / lib.name
-        try:
+    name = Path(cc[0]).name
+    try:
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            src = Path(tmp) / f"{fn.name()}.c"
+            src.write_text(gen.dump())
+            out = Path(tmp) / lib.name
             run = subprocess.run(
-                [cc, *CFLAGS, str(src), "-o", str(out)],
-                capture_output=True,
-                text=True,
+                [*cc, *CFLAGS, str(src), "-o", str(out)], capture_output=True, text=True,
                 timeout=COMPILE_TIMEOUT_S,
             )
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            return f"{Path(cc).name} failed: {exc}"
-        if run.returncode != 0:
-            first = (run.stderr.strip().splitlines() or ["no message"])[0]
-            return f"{Path(cc).name} exited {run.returncode}: {first}"
-        os.replace(out, lib)  # atomic: a parallel worker sees the whole library or none
+            if run.returncode != 0:
+                first = (run.stderr.strip().splitlines() or ["no message"])[0]
+                return f"{name} exited {run.returncode}: {first}"
+            if not out.is_file():
+                return f"{name} wrote no library"
+            _replace_durably(out, lib)
+    except subprocess.TimeoutExpired:
+        return f"{name} took over {COMPILE_TIMEOUT_S:.0f} s"
+    except OSError as exc:
+        return f"{name}: {exc.strerror or exc}"
     return None
 
 
 def _load_block(manifest: Path, name: str) -> list[Derivative] | None:
-    """A block's derivatives from its manifest (kinds and sparsity) and libraries; None: absent or
-    unreadable (then built again)."""
+    """A block's derivatives from its manifest (kinds, sparsity, the libraries' SHA-256) and its
+    libraries; None: absent, unreadable or not matching (then built again)."""
     try:
         with np.load(manifest, allow_pickle=False) as data:
             kinds = [str(k) for k in data["kinds"]]
-            rc = [(data[f"{k}_rows"], data[f"{k}_cols"]) for k in kinds]
-        return [
-            (k, ca.external(f"{name}_{k}", str(manifest.with_suffix(f".{k}.so"))), r, c)
-            for k, (r, c) in zip(kinds, rc, strict=True)
-        ]
-    except (OSError, KeyError, ValueError, RuntimeError):
+            saved = [(data[f"{k}_rows"], data[f"{k}_cols"], str(data[f"{k}_sha256"])) for k in kinds]
+        out = []
+        for kind, (r, c, sha) in zip(kinds, saved, strict=True):
+            lib = manifest.with_suffix(f".{kind}.so")
+            if _sha(lib) != sha:
+                return None
+            out.append((kind, ca.external(f"{name}_{kind}", str(lib)), r, c))
+        return out
+    except Exception:  # any damaged or foreign file is rebuilt, not fatal
         return None
+
+
+def _save_manifest(manifest: Path, derivatives: list[Derivative]) -> None:
+    """Write a block's kinds, sparsity and libraries' SHA-256 (after the libraries)."""
+    arrays = {"kinds": np.array([k for k, _, _, _ in derivatives])}
+    for kind, _, r, c in derivatives:
+        arrays[f"{kind}_rows"], arrays[f"{kind}_cols"] = np.asarray(r), np.asarray(c)
+        arrays[f"{kind}_sha256"] = np.array(_sha(manifest.with_suffix(f".{kind}.so")))
+    with tempfile.NamedTemporaryFile(dir=manifest.parent, suffix=".npz", delete=False) as tmp:
+        np.savez(tmp, **arrays)
+    os.chmod(tmp.name, 0o666 & ~_umask())  # as a library's (NamedTemporaryFile makes 0600)
+    _replace_durably(tmp.name, manifest)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def _locked(paths: list[Path]):
+    """Hold an exclusive lock on each of ``paths`` (in sorted order: no two builders deadlock);
+    nothing where ``fcntl`` is missing."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with contextlib.ExitStack() as stack:
+        for path in sorted(paths):
+            f = stack.enter_context(open(path, "a"))
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        yield
 
 
 def cached_derivatives(
@@ -150,54 +220,76 @@ def cached_derivatives(
     blocks' in parallel) and stored; where that fails, ``make``'s SX functions. ``report``
     (optional) is filled in."""
     report = report if report is not None else CompileReport()
-    cc = compiler()
+    cc, why = _compiler()
     folder = cache_dir() / "trajopt"
     if cc is not None:
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            report.reasons.append(f"cache folder {folder}: {exc.strerror}")
-            cc = None
-    elif not report.reasons:
-        report.reasons.append("no C compiler found (set CC)")
+            cc, why = None, f"cache folder {folder}: {exc.strerror}"
     if cc is None:
+        report.reasons.append(why)
         made = [make(b) for b in blocks]
         report.interpreted += sum(map(len, made))
         return made
-    manifests = [folder / f"{b.name()}_{_key(b, cc)}.npz" for b in blocks]
+    manifests = [folder / f"{b.name()}_{_key(b, cc, make)}.npz" for b in blocks]
     out = [_load_block(m, b.name()) for b, m in zip(blocks, manifests, strict=True)]
-    report.loaded += sum(len(d) for d in out if d is not None)
     todo = [i for i, d in enumerate(out) if d is None]
-    made = {i: make(blocks[i]) for i in todo}
-    for i in todo:
-        for kind, _, _, _ in made[i]:
-            manifests[i].with_suffix(f".{kind}.so").unlink(missing_ok=True)
-    jobs = [(i, d) for i in todo for d in made[i]]
-    with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
-        errors = list(pool.map(
-            lambda job: _build(job[1][1], cc, folder, manifests[job[0]].with_suffix(f".{job[1][0]}.so")), jobs
-        ))
-    failed = {i for (i, _), err in zip(jobs, errors, strict=True) if err is not None}
-    report.reasons += [err for err in errors if err is not None]
-    for i in todo:
-        if i not in failed:
-            _save_manifest(manifests[i], made[i])
-            out[i] = _load_block(manifests[i], blocks[i].name())
-        if out[i] is None:
-            out[i] = made[i]
-            report.interpreted += len(made[i])
-            if i not in failed:
-                report.reasons.append(f"{manifests[i].name}: compiled but not loaded")
+    built: set[int] = set()
+    try:
+        with _locked([manifests[i].with_suffix(".lock") for i in todo]):
+            # another process may have built them while this one waited
+            for i in todo:
+                out[i] = _load_block(manifests[i], blocks[i].name())
+            built = _build_missing(blocks, make, cc, folder, manifests, out, report)
+    except OSError as exc:  # no lock file (a read-only folder): build nothing, interpret
+        report.reasons.append(f"cache folder {folder}: {exc.strerror or exc}")
+    for i, d in enumerate(out):
+        if d is None:
+            out[i] = make(blocks[i])
+            report.interpreted += len(out[i])
+        elif i in built:
+            report.compiled += len(d)
         else:
-            report.compiled += len(made[i])
+            report.loaded += len(d)
     return out
 
 
-def _save_manifest(manifest: Path, derivatives: list[Derivative]) -> None:
-    """Write a block's kinds and sparsity (atomically: a reader sees all of it or nothing)."""
-    arrays = {"kinds": np.array([k for k, _, _, _ in derivatives])}
-    for kind, _, r, c in derivatives:
-        arrays[f"{kind}_rows"], arrays[f"{kind}_cols"] = np.asarray(r), np.asarray(c)
-    with tempfile.NamedTemporaryFile(dir=manifest.parent, suffix=".npz", delete=False) as tmp:
-        np.savez(tmp, **arrays)
-    os.replace(tmp.name, manifest)
+def _build_missing(
+    blocks: list[ca.Function],
+    make: Callable[[ca.Function], list[Derivative]],
+    cc: list[str],
+    folder: Path,
+    manifests: list[Path],
+    out: list[list[Derivative] | None],
+    report: CompileReport,
+) -> set[int]:
+    """Make, compile, store and load the blocks ``out`` has no derivatives for (in place); returns
+    the indices of those now loaded."""
+    todo = [i for i, d in enumerate(out) if d is None]
+    made = {i: make(blocks[i]) for i in todo}
+    jobs = [(i, kind, fn) for i in todo for kind, fn, _, _ in made[i]]
+
+    def build(job: tuple[int, str, ca.Function]) -> str | None:
+        i, kind, fn = job
+        return _build(fn, cc, folder, manifests[i].with_suffix(f".{kind}.so"))
+
+    with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
+        errors = list(pool.map(build, jobs))
+    failed = {i for (i, _, _), err in zip(jobs, errors, strict=True) if err is not None}
+    report.reasons += [err for err in errors if err is not None]
+    built = set()
+    for i in todo:
+        if i in failed:
+            continue
+        try:
+            _save_manifest(manifests[i], made[i])
+        except OSError as exc:
+            report.reasons.append(f"{manifests[i].name}: {exc.strerror or exc}")
+            continue
+        out[i] = _load_block(manifests[i], blocks[i].name())
+        if out[i] is None:
+            report.reasons.append(f"{manifests[i].name}: compiled but not loaded")
+        else:
+            built.add(i)
+    return built
