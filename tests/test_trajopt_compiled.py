@@ -102,6 +102,16 @@ def test_a_failing_compiler_leaves_the_blocks_interpreted(monkeypatch, tmp_path)
     assert report.interpreted > 0 and report.compiled == 0
     assert "false exited 1" in report.summary
     assert not list((tmp_path / "trajopt").glob("*.so"))
+    # remembered: the next build does not call the compiler again, and says how to retry
+    monkeypatch.setenv("CC", str(tmp_path / "cc-that-must-not-run"))
+    (tmp_path / "cc-that-must-not-run").write_text("#!/bin/sh\ntouch \"$0.ran\"\nexit 1\n")
+    (tmp_path / "cc-that-must-not-run").chmod(0o755)
+    assert _problem(True).compile_report.compiled == 0
+    assert (tmp_path / "cc-that-must-not-run.ran").exists()  # another command: another key, tried
+    ran = tmp_path / "cc-that-must-not-run.ran"
+    ran.unlink()
+    again = _problem(True).compile_report
+    assert not ran.exists() and "delete" in " ".join(again.reasons) and again.interpreted > 0
 
 
 @needs_cc

@@ -19,6 +19,8 @@ Environment: ``AFMPC_CACHE_DIR`` (default ``$XDG_CACHE_HOME/afmpc`` or ``~/.cach
 e.g. ``ccache gcc``). A block is built by one process at a time (a lock file per block, where
 ``fcntl`` exists); a second waits and loads what the first built. A library is checked against
 the SHA-256 the manifest keeps before it is loaded (a truncated file would crash the process).
+A block the compiler failed on is remembered (a ``.failed`` file beside its manifest, to delete
+to retry), so a broken compiler does not cost its time on every plan.
 """
 
 from __future__ import annotations
@@ -234,14 +236,20 @@ def cached_derivatives(
         return made
     manifests = [folder / f"{b.name()}_{_key(b, cc, make)}.npz" for b in blocks]
     out = [_load_block(m, b.name()) for b, m in zip(blocks, manifests, strict=True)]
-    todo = [i for i, d in enumerate(out) if d is None]
+    for m in {m for m, d in zip(manifests, out, strict=True) if d is None}:
+        marker = m.with_suffix(".failed")
+        if marker.is_file():  # this compiler failed on this block before: not again
+            with contextlib.suppress(OSError):
+                report.reasons.append(f"{marker.read_text().strip()} (before; delete {marker} to retry)")
+    skip = {i for i, m in enumerate(manifests) if out[i] is None and m.with_suffix(".failed").is_file()}
+    todo = [i for i, d in enumerate(out) if d is None and i not in skip]
     built: set[int] = set()
     try:
         with _locked([manifests[i].with_suffix(".lock") for i in todo]):
             # another process may have built them while this one waited
             for i in todo:
                 out[i] = _load_block(manifests[i], blocks[i].name())
-            built = _build_missing(blocks, make, cc, folder, manifests, out, report)
+            built = _build_missing(blocks, make, cc, folder, manifests, out, report, skip)
     except OSError as exc:  # no lock file (a read-only folder): build nothing, interpret
         report.reasons.append(f"cache folder {folder}: {exc.strerror or exc}")
     for i, d in enumerate(out):
@@ -263,10 +271,11 @@ def _build_missing(
     manifests: list[Path],
     out: list[list[Derivative] | None],
     report: CompileReport,
+    skip: set[int],
 ) -> set[int]:
-    """Make, compile, store and load the blocks ``out`` has no derivatives for (in place); returns
-    the indices of those now loaded."""
-    todo = [i for i, d in enumerate(out) if d is None]
+    """Make, compile, store and load the blocks ``out`` has no derivatives for (in place), but
+    those in ``skip``; returns the indices of those now loaded."""
+    todo = [i for i, d in enumerate(out) if d is None and i not in skip]
     made = {i: make(blocks[i]) for i in todo}
     jobs = [(i, kind, fn) for i in todo for kind, fn, _, _ in made[i]]
 
@@ -276,11 +285,16 @@ def _build_missing(
 
     with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
         errors = list(pool.map(build, jobs))
-    failed = {i for (i, _, _), err in zip(jobs, errors, strict=True) if err is not None}
+    failed: dict[int, str] = {}
+    for (i, _, _), err in zip(jobs, errors, strict=True):
+        if err is not None:
+            failed.setdefault(i, err)
     report.reasons += [err for err in errors if err is not None]
     built = set()
     for i in todo:
-        if i in failed:
+        if i in failed:  # remembered: the next build of this key does not try again
+            with contextlib.suppress(OSError):
+                manifests[i].with_suffix(".failed").write_text(failed[i] + "\n")
             continue
         try:
             _save_manifest(manifests[i], made[i])
