@@ -42,15 +42,20 @@ def _reference(problem):
     return ca.Function("ref", [w, p, lam_f, lam_g], [ca.gradient(f, w), ca.jacobian(g, w), H])
 
 
+def random_points(problem, seed: int, count: int = 3):
+    """``count`` random (w, p, lam_f, lam_g) at which to evaluate ``problem``'s derivatives."""
+    rng = np.random.default_rng(seed)
+    n_w, n_p, n_g = problem.nlp["x"].shape[0], problem.nlp["p"].shape[0], problem.n_constraints
+    for _ in range(count):
+        w = rng.normal(scale=0.3, size=n_w)
+        p = rng.uniform(0.4, 0.6, size=n_p)
+        yield w, p, rng.uniform(0.5, 2.0), rng.normal(size=n_g)
+
+
 def test_block_derivatives_equal_casadis(problem) -> None:
     ref = _reference(problem)
     d = problem.derivatives
-    rng = np.random.default_rng(4)
-    n_w, n_p, n_g = problem.nlp["x"].shape[0], problem.nlp["p"].shape[0], problem.n_constraints
-    for _ in range(3):
-        w = rng.normal(scale=0.3, size=n_w)
-        p = rng.uniform(0.4, 0.6, size=n_p)
-        lam_f, lam_g = rng.uniform(0.5, 2.0), rng.normal(size=n_g)
+    for w, p, lam_f, lam_g in random_points(problem, seed=4):
         grad_ref, J_ref, H_ref = (ca.DM(v).full() for v in ref(w, p, lam_f, lam_g))
         grad = d["grad_f"](w, p)[1].full()
         J = d["jac_g"](w, p)[1].full()

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from test_trajopt_blocks import random_points
 from test_trajopt_blocks import two_stone_course as _course
 
 from afmpc.cli import main
@@ -47,12 +48,7 @@ def test_compiled_derivatives_equal_the_virtual_machines(cache_folder) -> None:
     vm, cc = _problem(False), _problem(True)
     assert cc.compile_report.compiled > 0 and cc.compile_report.interpreted == 0, cc.compile_report
     assert vm.compile_report.summary.startswith("derivatives in CasADi's virtual machine")
-    rng = np.random.default_rng(7)
-    n_w, n_p, n_g = vm.nlp["x"].shape[0], vm.nlp["p"].shape[0], vm.n_constraints
-    for _ in range(3):
-        w = rng.normal(scale=0.3, size=n_w)
-        p = rng.uniform(0.4, 0.6, size=n_p)
-        lam_f, lam_g = rng.uniform(0.5, 2.0), rng.normal(size=n_g)
+    for w, p, lam_f, lam_g in random_points(vm, seed=7):
         for name, args in (("grad_f", (w, p)), ("jac_g", (w, p)), ("hess_lag", (w, p, lam_f, lam_g))):
             want, got = (_outputs(d[name](*args)) for d in (vm.derivatives, cc.derivatives))
             for a, b in zip(got, want, strict=True):
@@ -165,3 +161,18 @@ def test_two_processes_building_at_once_share_one_build(tmp_path) -> None:
     plans = [np.load(tmp_path / f"p{k}.npz") for k in range(2)]
     for key in ("x", "u", "dt", "q", "p_foot"):
         np.testing.assert_array_equal(plans[0][key], plans[1][key])
+
+
+def test_a_blocks_cache_key_is_the_same_in_every_process() -> None:
+    """The key must not depend on the interpreter's string-hash seed (a set's order does)."""
+    code = (
+        "import casadi as ca; from afmpc.trajopt.blocks import block_derivatives as m; "
+        "from afmpc.trajopt.compiled import _key; x = ca.SX.sym('x'); "
+        "print(_key(ca.Function('f', [x], [x * x]), ['cc'], m))"
+    )
+    keys = {
+        subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONHASHSEED": str(seed)},
+                       capture_output=True, text=True, check=True).stdout
+        for seed in range(10)
+    }
+    assert len(keys) == 1, keys

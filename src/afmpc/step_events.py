@@ -320,18 +320,17 @@ def step_problem(
     t_lo = max(1.0 - elapsed_s / duration_s, 0.0) * n_samples * DT_MIN_S  # the rest at the fastest
     t_hi = max(n_samples * DT_MAX_S - elapsed_s, t_lo)
     t_plan = planned_s - elapsed_s
+    reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c
     if cfg.touchdown_target == "phase":
         if plan_dcm is None:
             raise ConfigError("touchdown_target 'phase' needs the plan's DCM now (plan_dcm)")
         # the plan followed by its phase: its remaining time is also the step's nominal one
         xi_plan, t_plan = plan_dcm
+        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * t_plan)
     x_lo, x_hi = (np.asarray(plan.foothold_x_range) - plan.foothold[0]).tolist()
     # sideways the foot stays within the leg's reach of the body's centre line at touchdown
     y_body = body_y[0] + body_y[1] * float(np.clip(t_plan, t_lo, t_hi))
     y_near, y_far = y_body + side * cfg.min_width_m, y_body + side * cfg.max_width_m
-    reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c
-    if cfg.touchdown_target == "phase":
-        reach[0] = (xi_plan[0] - c[0]) * np.exp(omega * t_plan)
     return StepProblem(
         omega=omega,
         gap=xi - c,

@@ -26,6 +26,7 @@ to retry), so a broken compiler does not cost its time on every plan.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import inspect
 import os
@@ -110,14 +111,23 @@ def _compiler() -> tuple[list[str] | None, str]:
     return None, "no C compiler found (set CC)"
 
 
+@functools.cache
+def _code_hash(make: Callable) -> bytes:
+    """SHA-256 of the code that derives and generates a block's libraries (this module and
+    ``make``'s, in a fixed order) and of CasADi's version and the machine: read once a process."""
+    h = hashlib.sha256()
+    for part in (ca.__version__, platform.machine()):
+        h.update(part.encode() + b"\0")
+    for source in sorted({__file__, inspect.getsourcefile(make) or ""}):
+        h.update(Path(source).read_bytes() if source else b"")
+    return h.digest()
+
+
 def _key(fn: ca.Function, cc: list[str], make: Callable) -> str:
     """What the block's libraries depend on: its function, the code that derives and generates
-    them (this module and ``make``'s), CasADi, the compiler's command and the machine."""
-    h = hashlib.sha256()
-    for part in (ca.__version__, platform.machine(), " ".join((*cc, *CFLAGS))):
-        h.update(part.encode() + b"\0")
-    for source in {__file__, inspect.getsourcefile(make)}:
-        h.update(Path(source).read_bytes() if source else b"")
+    them, CasADi, the machine and the compiler's command."""
+    h = hashlib.sha256(_code_hash(make))
+    h.update(" ".join((*cc, *CFLAGS)).encode() + b"\0")
     h.update(fn.serialize().encode())
     return h.hexdigest()[:24]
 
@@ -184,16 +194,10 @@ def _save_manifest(manifest: Path, derivatives: list[Derivative]) -> None:
     for kind, _, r, c in derivatives:
         arrays[f"{kind}_rows"], arrays[f"{kind}_cols"] = np.asarray(r), np.asarray(c)
         arrays[f"{kind}_sha256"] = np.array(_sha(manifest.with_suffix(f".{kind}.so")))
-    with tempfile.NamedTemporaryFile(dir=manifest.parent, suffix=".npz", delete=False) as tmp:
-        np.savez(tmp, **arrays)
-    os.chmod(tmp.name, 0o666 & ~_umask())  # as a library's (NamedTemporaryFile makes 0600)
-    _replace_durably(tmp.name, manifest)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    tmp = manifest.with_name(f"{manifest.name}.{os.getpid()}.tmp")  # created as any file (umask)
+    with open(tmp, "wb") as f:
+        np.savez(f, **arrays)
+    _replace_durably(tmp, manifest)
 
 
 @contextlib.contextmanager
@@ -236,20 +240,24 @@ def cached_derivatives(
         return made
     manifests = [folder / f"{b.name()}_{_key(b, cc, make)}.npz" for b in blocks]
     out = [_load_block(m, b.name()) for b, m in zip(blocks, manifests, strict=True)]
-    for m in {m for m, d in zip(manifests, out, strict=True) if d is None}:
-        marker = m.with_suffix(".failed")
-        if marker.is_file():  # this compiler failed on this block before: not again
+    todo = []
+    for i, d in enumerate(out):
+        if d is not None:
+            continue
+        marker = manifests[i].with_suffix(".failed")
+        if not marker.is_file():
+            todo.append(i)
+        else:  # this compiler failed on this block before: not again
             with contextlib.suppress(OSError):
                 report.reasons.append(f"{marker.read_text().strip()} (before; delete {marker} to retry)")
-    skip = {i for i, m in enumerate(manifests) if out[i] is None and m.with_suffix(".failed").is_file()}
-    todo = [i for i, d in enumerate(out) if d is None and i not in skip]
     built: set[int] = set()
     try:
         with _locked([manifests[i].with_suffix(".lock") for i in todo]):
             # another process may have built them while this one waited
             for i in todo:
                 out[i] = _load_block(manifests[i], blocks[i].name())
-            built = _build_missing(blocks, make, cc, folder, manifests, out, report, skip)
+            todo = [i for i in todo if out[i] is None]
+            built = _build_missing(blocks, make, cc, folder, manifests, out, report, todo)
     except OSError as exc:  # no lock file (a read-only folder): build nothing, interpret
         report.reasons.append(f"cache folder {folder}: {exc.strerror or exc}")
     for i, d in enumerate(out):
@@ -271,11 +279,10 @@ def _build_missing(
     manifests: list[Path],
     out: list[list[Derivative] | None],
     report: CompileReport,
-    skip: set[int],
+    todo: list[int],
 ) -> set[int]:
-    """Make, compile, store and load the blocks ``out`` has no derivatives for (in place), but
-    those in ``skip``; returns the indices of those now loaded."""
-    todo = [i for i, d in enumerate(out) if d is None and i not in skip]
+    """Make, compile, store and load the derivatives of the blocks ``todo`` (into ``out``);
+    returns the indices of those now loaded."""
     made = {i: make(blocks[i]) for i in todo}
     jobs = [(i, kind, fn) for i in todo for kind, fn, _, _ in made[i]]
 
