@@ -7,8 +7,6 @@ In the *MPC-only* mode the stance torques are tau = -J^T u (the authors' earlier
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
@@ -23,31 +21,12 @@ from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
 from afmpc.swing import liftoff_duration, swing_force, swing_shape, swing_trajectory, touchdown_band_s
-from afmpc.types import CONTROLLERS, BodyTarget, RobotState
+from afmpc.types import CONTROLLERS, ControlInfo, RobotState
 from afmpc.wbc import Wbc
 
 __all__ = ["CONTROLLERS", "ControllerConfig", "LiftoffHold", "LocomotionController", "StepQp", "StepTiming"]
 
 HIP_YAW = LEG_JOINTS.index("hip_yaw")  # within a leg's joints
-
-
-@dataclass(slots=True)  # made every tick: a slotted instance is the cheaper to create
-class ControlInfo:
-    """Signals of one control tick, for logging."""
-
-    tau: np.ndarray
-    u_mpc: np.ndarray
-    u_applied: np.ndarray
-    stance: np.ndarray
-    swing_target: np.ndarray  # (2, 3) desired foot positions (stance feet: where they are)
-    mpc_solved: bool
-    mpc_ms: float
-    wbc_ms: float
-    mpc_ok: bool
-    wbc_ok: bool
-    target: BodyTarget
-    p_feet: np.ndarray  # (2, 3) foot positions the tick read [m]
-    foot_rotations: np.ndarray  # (2, 3, 3) foot orientations the tick read
 
 
 class LocomotionController:

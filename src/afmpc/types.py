@@ -46,3 +46,22 @@ class BodyTarget:
     a: np.ndarray = field(default_factory=lambda: np.zeros(3))
     rpy: np.ndarray = field(default_factory=lambda: np.zeros(3))
     omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(slots=True)  # made every tick: a slotted instance is the cheaper to create
+class ControlInfo:
+    """Signals of one control tick, for logging."""
+
+    tau: np.ndarray
+    u_mpc: np.ndarray
+    u_applied: np.ndarray
+    stance: np.ndarray
+    swing_target: np.ndarray  # (2, 3) desired foot positions (stance feet: where they are)
+    mpc_solved: bool
+    mpc_ms: float
+    wbc_ms: float
+    mpc_ok: bool
+    wbc_ok: bool
+    target: BodyTarget
+    p_feet: np.ndarray  # (2, 3) foot positions the tick read [m]
+    foot_rotations: np.ndarray  # (2, 3, 3) foot orientations the tick read
