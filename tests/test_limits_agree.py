@@ -62,7 +62,8 @@ def test_planner_rows_are_the_contact_limits_and_the_mpc_rows(robot, stance, on_
     )
     cop = OPTIONS.stone_cop() if on_stone else lim.cop_interval()
     if on_stone:  # the stone's range is a narrow band about the stone's centre, not the foot's
-        assert cop[1] - cop[0] == pytest.approx(lim.stone_cop_margin * OPTIONS.nominal_stone_size_x_m)
+        whole = lim.stone_cop_margin * OPTIONS.nominal_stone_size_x_m
+        assert cop[1] - cop[0] == pytest.approx(OPTIONS.stone_cop_share * whole)
         assert 0.5 * (cop[0] + cop[1]) == pytest.approx(lim.foot.middle_m)
     rows = lim.rows(cop)
     row_lo, row_hi = lim.bounds()
@@ -97,21 +98,37 @@ def test_planner_rows_are_the_contact_limits_and_the_mpc_rows(robot, stance, on_
     np.testing.assert_array_equal(_finite(u), hi[G_CONTACT])
 
 
-def test_tracker_hands_the_controller_the_planners_stone_range():
-    """On a stone the tracker's centre-of-pressure range for the MPC and WBC is the planner's; on a
-    platform it hands none, and the controller falls back to ``limits.cop_interval()``, as planned."""
+def test_tracker_hands_the_controller_the_stone_range_the_plan_keeps_a_share_of():
+    """On a stone the tracker's centre-of-pressure range for the MPC and WBC is the contact limits'
+    whole stone range, and the planner's is ``stone_cop_share`` of it about the same centre (the
+    rest is the controller's to correct with); on a platform it hands none, and the controller
+    falls back to ``limits.cop_interval()``, as planned."""
     plan = plan_trajectory(generate_course(3, 4))
     ref = PlanReference(plan)
     n_all = len(plan.terrain().stones)
+    lim = OPTIONS.limits
+    whole = lim.stone_cop_interval(OPTIONS.stone_offset_m, OPTIONS.nominal_stone_size_x_m, 0.0)
+    planned = OPTIONS.stone_cop()
+    assert np.mean(planned) == pytest.approx(np.mean(whole), abs=1e-12)
+    share = OPTIONS.stone_cop_share
+    assert share < 1.0  # the default leaves the controller a part of the range
+    assert planned[1] - planned[0] == pytest.approx(share * (whole[1] - whole[0]), abs=1e-12)
     on_stone = 0
     for step in plan.step_schedule():
         cop = ref.stance_cop(step.index, step.stance)
         if 0 < step.stone < n_all - 1:
-            np.testing.assert_allclose(cop, OPTIONS.stone_cop(), rtol=0, atol=1e-9)
+            np.testing.assert_allclose(cop, whole, rtol=0, atol=1e-9)
             on_stone += 1
         else:
             assert cop is None
     assert on_stone == 4
+    # and the plan's own centre of pressure on the stones keeps to its share
+    for step, k0 in zip(plan.step_schedule(), plan.step_start_knots, strict=False):
+        if 0 < step.stone < n_all - 1:
+            f = step.stance
+            for k in range(k0, k0 + step.n_knots):
+                fz, my = plan.u[k, 3 * f + 2], plan.u[k, 6 + 2 * f]
+                assert planned[0] - 1e-4 <= -my / fz <= planned[1] + 1e-4
 
 
 def test_the_friction_pyramid_lies_inside_the_simulated_contacts_cone() -> None:

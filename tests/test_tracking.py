@@ -8,7 +8,7 @@ import pytest
 from afmpc.controller import ControllerConfig, LocomotionController, StepQp, StepTiming
 from afmpc.gait import GaitSchedule, Step
 from afmpc.terrain import generate_course
-from afmpc.tracking import PlanReference, plan_schedule
+from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
 from afmpc.types import RobotState
 
@@ -45,6 +45,27 @@ def test_plan_time_follows_the_phase_of_a_stretched_step(plan):
     assert ref.plan_time(t0 + 0.5 * T, gait) == pytest.approx(planned.t_start + 0.5 * planned.duration)
     # the next step starts where the plan's does
     assert ref.plan_time(t0 + T + 1e-9, gait) == pytest.approx(planned.t_start + planned.duration, abs=1e-6)
+
+
+@pytest.mark.parametrize("capped", [True, False])
+def test_a_shortened_step_reads_the_plan_no_faster_than_its_clock(plan, capped):
+    ref = PlanReference(plan, TrackingConfig(no_faster_than_plan=capped))
+    steps = list(plan_schedule(plan).steps)
+    j = 3
+    steps[j] = Step(steps[j].dt_s * 0.8, steps[j].n_samples, steps[j].contact)
+    gait = GaitSchedule(steps)
+    t0, T = float(gait.step_t[j]), steps[j].duration_s
+    planned = plan.step_schedule()[j]
+    # halfway through the shortened step: by phase half the planned step, by the clock 0.4 of it
+    share = 0.4 if capped else 0.5
+    assert ref.plan_time(t0 + 0.5 * T, gait) == pytest.approx(planned.t_start + share * planned.duration)
+    # either way the next step starts where the plan's does (capped: the reference jumps there)
+    assert ref.plan_time(t0 + T + 1e-9, gait) == pytest.approx(planned.t_start + planned.duration, abs=1e-6)
+    # a stretched step is read by its phase (the cap only binds when the step is shorter)
+    steps[j] = Step(steps[j].dt_s * 1.5, steps[j].n_samples, steps[j].contact)
+    gait = GaitSchedule(steps)
+    t0, T = float(gait.step_t[j]), steps[j].duration_s
+    assert ref.plan_time(t0 + 0.5 * T, gait) == pytest.approx(planned.t_start + 0.5 * planned.duration)
 
 
 def test_stone_cop_range_is_measured_from_where_the_foot_stands(plan):

@@ -8,6 +8,7 @@ from afmpc.errors import ConfigError
 from afmpc.mpc import MpcConfig
 from afmpc.step_events import LiftoffHold, StepQp, StepTiming
 from afmpc.swing import SwingConfig
+from afmpc.tracking import TrackingConfig
 from afmpc.types import CONTROLLERS
 from afmpc.wbc import WbcConfig
 
@@ -63,6 +64,8 @@ class ControllerConfig:
         step_timing: online step timing (:class:`StepTiming`).
         step_qp: step timing and footholds by one QP per sample (:class:`StepQp`); when enabled it
             replaces ``step_timing`` and the reference's foothold correction.
+        tracking: how the optimized mode's reference follows its plan
+            (:class:`afmpc.tracking.TrackingConfig`; its ``limits`` are the MPC's, whatever is set).
         mpc_whole_com: give the MPC the whole robot's CoM position and velocity (less the offset it
             has from the trunk's CoM when the controller starts, so the trunk reference still fits)
             instead of the trunk's. The contact forces accelerate the whole CoM, the model's
@@ -85,6 +88,7 @@ class ControllerConfig:
     step_timing: StepTiming = field(default_factory=StepTiming)
     liftoff_hold: LiftoffHold = field(default_factory=LiftoffHold)
     step_qp: StepQp = field(default_factory=StepQp)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:

@@ -45,7 +45,7 @@ from afmpc.reference import (
 )
 from afmpc.step_events import StepQp
 from afmpc.terrain import Stone, Terrain
-from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
+from afmpc.tracking import PlanReference, plan_schedule
 from afmpc.types import MODES, RobotState
 
 #: Speed-up ramp of the policy modes on a course [s] (see WalkOptions.ramp_s).
@@ -320,7 +320,8 @@ def plan_controller(robot: RobotModel, plan: Plan, options: WalkOptions) -> Loco
     """The optimized mode's loop for ``plan``: its periods, CoM path and footholds."""
     schedule = plan_schedule(plan, options.plan_settle_s, options.fixed_dt_s, options.swing_samples)
     # the stone CoP ranges the tracker hands the MPC and WBC come from their own limits
-    reference = PlanReference(plan, TrackingConfig(limits=options.controller.mpc.limits))
+    tracking = replace(options.controller.tracking, limits=options.controller.mpc.limits)
+    reference = PlanReference(plan, tracking)
     return LocomotionController(robot, schedule, reference, options.controller)
 
 

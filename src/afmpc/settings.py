@@ -6,7 +6,7 @@ value written as on a command line (``afmpc walk --set ...``, ``afmpc compare --
 
 - ``GROUP.FIELD=VALUE`` (or a bare ``FIELD`` of the controller, e.g. ``touchdown_phase=0.4``): the
   controller's settings, :class:`afmpc.controller_config.ControllerConfig` (groups ``mpc``, ``wbc``,
-  ``swing``, ``step_qp``, ``step_timing``, ``liftoff_hold``, nested as deep as they go:
+  ``swing``, ``step_qp``, ``step_timing``, ``liftoff_hold``, ``tracking``, nested as deep as they go:
   ``mpc.srb.mass_kg=11``); ``limits.FIELD=VALUE`` sets the contact limits the planner, the MPC
   and the WBC share (``limits.mu=0.4``: all three, as one source of truth);
 - ``walk.FIELD=VALUE``: a run's :class:`afmpc.factory.WalkOptions` (``walk.swing_samples=5``);
@@ -56,7 +56,7 @@ OWN_OPTIONS = {
     "walk.controller": "the controller's own names (no 'walk.')",
     "plan.speed_mps": "--speed",
     "plan.step_to": "--step-to / --no-step-to",
-    **dict.fromkeys(("plan.limits", "mpc.limits", "wbc.limits"),
+    **dict.fromkeys(("plan.limits", "mpc.limits", "wbc.limits", "tracking.limits"),
                     "limits.FIELD (the planner's, the MPC's and the WBC's contact limits at once)"),
     "controller": "--controller",
     "step_qp.enabled": "--step-qp / --no-step-qp",

@@ -71,6 +71,16 @@ class TrajOptOptions:
     the difference of toe and heel, the line foot's middle on the stone centre (0.02 m). Measured
     on 100 courses (seeds 2000-2099, earlier controller): 0.02 m 92 successes, 0.01 m 92, 0 m 89
     and 0.05 m/s faster (the ankle over the stone, the toe nearer the next one)."""
+    stone_cop_share: float = 0.6
+    """Share of a stepping stone's centre-of-pressure range (``limits.stone_cop_interval``, the one
+    the MPC and the WBC keep to) the plan may use, about the stone's centre; the rest is left to the
+    controller's feedback. With the whole range the plan braked on every stone with its centre of
+    pressure on the range's front bound (0.5 m/s, seed 10700), so a robot a little fast had no
+    ankle left to brake with and shortened its steps instead. Decided on seeds 10700-10759
+    (optimized, platforms 0.6-1.6 m; 1.0 -> 0.6): 0.5 / 1.0 / 1.5 / 2.0 m/s 59 / 58 / 57 / 53 ->
+    59 / 58 / 58 / 53 of 60, the robot at 0.5 m/s 0.65 -> 0.63 m/s; 0.3 on seed 10700 alone: 0.58
+    m/s against 0.60 with 0.6 and 0.62 with 1.0. With ``TrackingConfig.no_faster_than_plan`` see
+    there."""
     gravity_moment: bool = False
     """Add gravity's moment about p_c from the whole CoM's offset (the legs' weight, computed from
     each knot's q and held over the interval), as the MPC does (:func:`afmpc.dynamics.gravity_moment`).
@@ -192,7 +202,9 @@ class TrajOptOptions:
     def stone_cop(self) -> tuple[float, float]:
         """Centre-of-pressure range (d_min, d_max) along a foot on a nominal stepping stone, about
         the foot centre [m]: the stone's centre is ``stone_offset_m`` ahead of it."""
-        return self.limits.stone_cop_interval(self.stone_offset_m, self.nominal_stone_size_x_m, 0.0)
+        lo, hi = self.limits.stone_cop_interval(self.stone_offset_m, self.nominal_stone_size_x_m, 0.0)
+        shrink = 0.5 * (1.0 - self.stone_cop_share) * (hi - lo)
+        return lo + shrink, hi - shrink
 
     def __post_init__(self) -> None:
         def bad(name: str, rule: str) -> ConfigError:
@@ -227,6 +239,8 @@ class TrajOptOptions:
         toe, heel = self.limits.toe_m, self.limits.heel_m
         if self.stone_foot_offset_m is not None and not -heel < self.stone_foot_offset_m < toe:
             raise bad("stone_foot_offset_m", f"inside the foot, in (-{heel}, {toe})")
+        if not 0.0 < self.stone_cop_share <= 1.0:
+            raise bad("stone_cop_share", "in (0, 1]")
         if self.speed_mps > 3.0:
             raise bad("speed_mps", "<= 3.0 (beyond the model's reach)")
         if self.max_angle_rad > 1.0:
