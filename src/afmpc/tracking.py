@@ -60,7 +60,7 @@ class TrackingConfig:
             at 0.62 m/s on a plan of 0.51. Decision seeds 10700-10759 (optimized, platforms
             0.6-1.6 m; off -> on): 0.5 / 1.0 / 1.5 / 2.0 m/s 59 / 58 / 57 / 53 -> 58 / 60 / 58 /
             52 of 60, the robot at 0.5 m/s 0.65 -> 0.62 m/s; with ``plan.stone_cop_share`` 0.6 as
-            well 59 / 58 / 59 / 53, 0.61 m/s; checked on 10800-10859 (both off -> both on): 58 /
+            well 58 / 59 / 59 / 53, 0.61 m/s; checked on 10800-10859 (both off -> both on): 58 /
             60 / 59 / 50 -> 58 / 58 / 60 / 52, 0.63 -> 0.60 m/s. Why the robot runs ahead at all
             (measured on seed 10700's nominal map at 0.5 m/s, where it still crossed at 0.60 m/s
             on a 0.51 m/s plan): its steps end early, 0.015 s each on the platform and 0.03-0.05 s
