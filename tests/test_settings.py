@@ -93,7 +93,7 @@ def test_the_contact_limits_stay_one_for_the_planner_the_mpc_and_the_wbc() -> No
     limits = walk_options(task).controller.mpc.limits
     assert limits == walk_options(task).controller.wbc.limits == plan_options(task).limits
     assert limits.toe_m == 0.07
-    for name in ("mpc.limits.mu", "wbc.limits.mu", "plan.limits.mu"):
+    for name in ("mpc.limits.mu", "wbc.limits.mu", "plan.limits.mu", "tracking.limits.mu"):
         with pytest.raises(ConfigError, match=r"use limits\.FIELD \(the planner's, the MPC's and the WBC's"):
             split_settings([(name, "0.4")])
     with pytest.raises(ConfigError, match="'limits' is a group of settings"):
@@ -101,6 +101,22 @@ def test_the_contact_limits_stay_one_for_the_planner_the_mpc_and_the_wbc() -> No
     # the Python API without the split still keeps the two controller copies together
     with pytest.raises(ConfigError, match="must agree"):
         apply_controller_settings(ControllerConfig(), [("mpc.limits.mu", "0.4")])
+
+
+def test_the_plan_tracking_settings_reach_the_reference_with_the_mpcs_limits(robot) -> None:
+    from afmpc.factory import plan_controller
+    from afmpc.terrain import generate_course
+    from afmpc.trajopt import TrajOptOptions, plan_trajectory
+
+    walk = apply_walk_settings(
+        WalkOptions(), [("tracking.no_faster_than_plan", "false"), ("limits.mu", "0.6")]
+    )
+    plan = plan_trajectory(generate_course(3, 2), TrajOptOptions(limits=walk.controller.mpc.limits))
+    reference = plan_controller(robot, plan, walk).reference
+    assert reference.config.no_faster_than_plan is False
+    assert reference.config.limits == walk.controller.mpc.limits
+    assert reference.config.limits.mu == 0.6
+    assert plan_controller(robot, plan, WalkOptions()).reference.config.no_faster_than_plan is True
 
 
 def test_fields_with_their_own_option_are_refused_under_any_path() -> None:

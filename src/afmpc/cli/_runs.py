@@ -40,7 +40,7 @@ def add_settings_option(
     else:
         text = ("set any field of the controller's, the run's or the planner's options by name "
                 "(repeatable, applied in order): GROUP.FIELD=VALUE for the controller "
-                "(afmpc.controller_config.ControllerConfig: mpc, wbc, swing, step_qp, step_timing, "
+                "(afmpc.controller_config.ControllerConfig: mpc, wbc, swing, step_qp, step_timing, tracking, "
                 "liftoff_hold, ...; e.g. --set swing.kd_foot=0,1,1 --set mpc.horizon=12), limits.FIELD "
                 "for the contact limits the planner, the MPC and the WBC share (--set limits.mu=0.4), "
                 "walk.FIELD for the run (afmpc.factory.WalkOptions, e.g. walk.swing_samples=5), "
