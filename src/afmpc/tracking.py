@@ -50,29 +50,28 @@ class TrackingConfig:
             ``feedback_gain_s``) to touchdown as the pendulum does, times exp(remaining / k),
             instead of the linear e_p + e_v remaining + k e_v (its first-order expansion).
         no_faster_than_plan: within a single-support step the plan is read at the step's phase
-            (:meth:`PlanReference.plan_time`) but no further than the plan's own clock since the
-            step began: a step the step QP shortened ends with part of the planned step unread, and
-            the reference goes on from the next step's start. Without it a shortened step squeezes
-            the plan's motion into less time, and the MPC, whose weights are on positions (300)
-            far more than on velocities (1), pushes the body faster than the plan's velocity; the
-            faster body shortens the next step in turn. At 0.5 m/s on seed 10700 the reference
-            moved at 0.61 m/s over the stones while its velocity said 0.52, and the robot crossed
-            at 0.62 m/s on a plan of 0.51. Decision seeds 10700-10759 (optimized, platforms
-            0.6-1.6 m; off -> on): 0.5 / 1.0 / 1.5 / 2.0 m/s 59 / 58 / 57 / 53 -> 58 / 60 / 58 /
-            52 of 60, the robot at 0.5 m/s 0.65 -> 0.62 m/s; with ``plan.stone_cop_share`` 0.6 as
-            well 58 / 59 / 59 / 53, 0.61 m/s; checked on 10800-10859 (both off -> both on): 58 /
-            60 / 59 / 50 -> 58 / 58 / 60 / 52, 0.63 -> 0.60 m/s. Why the robot runs ahead at all
-            (measured on seed 10700's nominal map at 0.5 m/s, where it still crossed at 0.60 m/s
-            on a 0.51 m/s plan): its steps end early, 0.015 s each on the platform and 0.03-0.05 s
-            on the stones. On the platform the MPC puts the stance foot's centre of pressure
-            1.5-2.8 cm behind its centre, where the plan has it, while the step QP's pendulum pivots
-            about the foot's centre (the swinging leg, 47 % of the mass, moves the effective pivot
-            from 4 cm behind early in a step to 1 cm ahead late); on the stones the plan brakes at
-            the front of the stone and the robot does not. The plan's own effective pivot as the
-            step QP's (the fixed point carrying the plan's divergent component to its touchdown:
-            2.5-5 cm ahead of the stone's centre on the stones, beyond the centre of pressure's
-            range) crossed 59 / 58 / 57 / 53 -> 56 / 56 / 60 / 54 of those 60 at 0.64 m/s: not
-            kept.
+            (:meth:`PlanReference.plan_time`) but no further than the plan's own clock since the step
+            began: a step the step QP shortened ends with part of the planned step unread, and the
+            reference goes on from the next step's start. Without it a shortened step squeezes the
+            plan's motion into less time, and the MPC, whose weights are on positions (300) far more
+            than on velocities (1), pushes the body faster than the plan's velocity; the faster body
+            shortens the next step in turn. At 0.5 m/s on seed 10700 the reference moved at 0.61 m/s
+            over the stones while its velocity said 0.52, and the robot crossed at 0.62 m/s on a plan
+            of 0.51. Decision seeds 10700-10759 (optimized, platforms 0.6-1.6 m; off -> on): 0.5 / 1.0
+            / 1.5 / 2.0 m/s 59 / 58 / 57 / 53 -> 58 / 60 / 58 / 52 of 60, the robot at 0.5 m/s 0.65 ->
+            0.62 m/s; with ``plan.stone_cop_share`` 0.6 as well 58 / 59 / 59 / 53, 0.61 m/s; checked
+            on 10800-10859 (both off -> both on): 58 / 60 / 59 / 50 -> 58 / 58 / 60 / 52, 0.63 -> 0.60
+            m/s. Why the robot runs ahead at all (measured on seed 10700's nominal map at 0.5 m/s,
+            where it still crossed at 0.60 m/s on a 0.51 m/s plan): its steps end early, 0.015 s each
+            on the platform and 0.03-0.05 s on the stones. On the platform the MPC puts the stance
+            foot's centre of pressure 1.5-2.8 cm behind the foot's centre (the plan: at the centre),
+            while the step QP's pendulum pivots about the foot's centre (the swinging leg, 47 % of the
+            mass, moves the effective pivot from 4 cm behind early in a step to 1 cm ahead late); on
+            the stones the plan brakes at the front of the stone and the robot does not. The plan's
+            own effective pivot as the step QP's (the fixed point carrying the plan's divergent
+            component to its touchdown: 2.5-5 cm ahead of the stone's centre on the stones, beyond the
+            centre of pressure's range) crossed 59 / 58 / 57 / 53 -> 56 / 56 / 60 / 54 of those 60 at
+            0.64 m/s: not kept.
         limits: the contact limits the MPC uses: their ``stone_cop_margin`` is the share of the
             nominal stone's half length the centre of pressure may use on a stepping stone.
     """
