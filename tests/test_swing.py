@@ -342,3 +342,39 @@ def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
     assert swing_shape(on, 0.19, 0.096)[0] == pytest.approx(on.vertical_fraction)
     assert swing_shape(on, 0.6, 0.096)[0] < on.vertical_fraction
     assert swing_fits(SwingConfig(accel_max_mps2=None), 5.0, 0.01)
+
+
+@pytest.mark.parametrize("quintic", [True, False], ids=["smootherstep", "smoothstep"])
+def test_a_whole_swings_velocity_and_acceleration_are_those_of_its_position(quintic) -> None:
+    """Central differences in time (h = 1 us) over the whole swing of the controller's shape:
+    the vertical-only ends with the lift-off step back, the rise, the plateau at the apex, the
+    descent and the touchdown band. The acceleration is what a feedforward reads, so it must be
+    the position's also where the foot rests between segments (the plateau before the descent,
+    the ends of a smoothstep). Points within 3 h of a segment's end, where an acceleration may
+    jump, are skipped."""
+    from afmpc.swing import touchdown_band_s
+
+    cfg = SwingConfig()
+    T, vf, rise_end, descend_start = 0.3, 0.2, 0.35, 0.65
+    band_s = touchdown_band_s(cfg, T, descend_start)
+    ends = [vf, 1 - vf, rise_end, 0.5 * (rise_end + descend_start), descend_start, 1 - band_s / T]
+
+    def traj(s):
+        return swing_trajectory(P0, P1, T, s, APEX, vf, rise_end, descend_start, quintic, -np.inf,
+                                cfg.liftoff_back_m, cfg.touchdown_band_m, band_s)
+
+    h = 1e-6
+    checked = 0
+    for s in np.linspace(0.005, 0.995, 199):
+        if min(abs(s - e) for e in ends) < 3 * h / T:
+            continue
+        _, v, a = traj(s)
+        p_plus, v_plus, _ = traj(s + h / T)
+        p_minus, v_minus, _ = traj(s - h / T)
+        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6, err_msg=f"s={s}")
+        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-3, err_msg=f"s={s}")
+        checked += 1
+    assert checked > 190
+    # on the plateau the foot rests at the apex
+    p, v, a = traj(0.5 * (0.5 * (rise_end + descend_start) + descend_start))
+    assert p[2] == pytest.approx(max(P0[2], P1[2]) + APEX) and v[2] == 0.0 and a[2] == 0.0

@@ -274,12 +274,8 @@ def foothold(
     half = 0.5 * (t_stance_s + t_prev)
     # x and y on Python floats, each with the operations (and so the rounding) of the array
     # expression p + half v / 2 + k (v - v_des), at a fraction of its per-call cost (every tick)
-    return np.array(
-        [
-            p + half * vi / 2.0 + feedback_gain_s * (vi - vd)
-            for p, vi, vd in zip(_xy(p_hip), _xy(v), _xy(v_des), strict=True)
-        ]
-    )
+    return np.array([p + half * vi / 2.0 + feedback_gain_s * (vi - vd)
+                     for p, vi, vd in zip(_xy(p_hip), _xy(v), _xy(v_des), strict=True)])
 
 
 def _xy(a: np.ndarray) -> list[float]:
@@ -369,7 +365,9 @@ def smootherstep(s: float) -> tuple[float, float, float]:
 def _profile(a: float, b: float, s: float, T: float, step) -> tuple[float, float, float, float]:
     """The ``step`` profile of a segment from phase a to phase b at phase s (flat outside):
     (f, df, ddf, w) with w its duration [s]."""
-    u = min(max((s - a) / (b - a), 0.0), 1.0)
+    u = (s - a) / (b - a)
+    if not 0.0 < u < 1.0:  # at rest outside (a smoothstep's end acceleration is not 0)
+        return (0.0 if u <= 0.0 else 1.0), 0.0, 0.0, T * (b - a)
     f, df, ddf = step(u)
     return f, df, ddf, T * (b - a)
 
@@ -477,6 +475,8 @@ def _banded_descent(
     [z1, z1 + band_m] in ``band_s`` at constant speed (see :func:`swing_trajectory`)."""
     v = band_m / band_s
     w = descent_s - band_s
+    if t <= 0.0:  # not descending yet: at rest at the top
+        return top, 0.0, 0.0
     if t >= w:
         return z1 + band_m - v * (t - w), -v, 0.0
     # cubic Hermite from (top, rest) to (z1 + band_m, -v) over w
