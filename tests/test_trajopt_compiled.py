@@ -176,3 +176,30 @@ def test_a_blocks_cache_key_is_the_same_in_every_process() -> None:
         for seed in range(10)
     }
     assert len(keys) == 1, keys
+
+
+def test_a_failed_build_interprets_the_derivatives_it_made_without_making_them_again(
+    monkeypatch, tmp_path
+) -> None:
+    """Differentiating a block is the slow part: a block whose compile fails keeps the SX
+    derivatives made for it instead of having ``make`` run a second time."""
+    import casadi as ca
+
+    from afmpc.trajopt.compiled import CompileReport, cached_derivatives
+
+    monkeypatch.setenv("AFMPC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "false")  # found on the PATH, exits 1
+    x = ca.SX.sym("x", 2)
+    blocks = [ca.Function(f"blk{k}", [x], [ca.sumsqr(x) * (k + 1)]) for k in range(2)]
+    calls = []
+
+    def make(block):
+        calls.append(block.name())
+        jac = ca.Function(f"{block.name()}_jac", [x], [ca.jacobian(block(x), x)])
+        return [("jac", jac, np.array([0, 0]), np.array([0, 1]))]
+
+    report = CompileReport()
+    out = cached_derivatives(blocks, make, report)
+    assert sorted(calls) == ["blk0", "blk1"]  # once each
+    assert report.interpreted == 2 and report.compiled == 0
+    assert [d[0][0] for d in out] == ["jac", "jac"]

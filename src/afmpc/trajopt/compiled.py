@@ -251,18 +251,20 @@ def cached_derivatives(
             with contextlib.suppress(OSError):
                 report.reasons.append(f"{marker.read_text().strip()} (before; delete {marker} to retry)")
     built: set[int] = set()
+    made: dict[int, list[Derivative]] = {}  # SX derivatives already made (a failed build keeps them)
     try:
         with _locked([manifests[i].with_suffix(".lock") for i in todo]):
             # another process may have built them while this one waited
             for i in todo:
                 out[i] = _load_block(manifests[i], blocks[i].name())
             todo = [i for i in todo if out[i] is None]
-            built = _build_missing(blocks, make, cc, folder, manifests, out, report, todo)
+            made = {i: make(blocks[i]) for i in todo}
+            built = _build_missing(blocks, made, cc, folder, manifests, out, report)
     except OSError as exc:  # no lock file (a read-only folder): build nothing, interpret
         report.reasons.append(f"cache folder {folder}: {exc.strerror or exc}")
     for i, d in enumerate(out):
         if d is None:
-            out[i] = make(blocks[i])
+            out[i] = made[i] if i in made else make(blocks[i])
             report.interpreted += len(out[i])
         elif i in built:
             report.compiled += len(d)
@@ -273,18 +275,16 @@ def cached_derivatives(
 
 def _build_missing(
     blocks: list[ca.Function],
-    make: Callable[[ca.Function], list[Derivative]],
+    made: dict[int, list[Derivative]],
     cc: list[str],
     folder: Path,
     manifests: list[Path],
     out: list[list[Derivative] | None],
     report: CompileReport,
-    todo: list[int],
 ) -> set[int]:
-    """Make, compile, store and load the derivatives of the blocks ``todo`` (into ``out``);
+    """Compile, store and load the derivatives ``made`` of the blocks they index (into ``out``);
     returns the indices of those now loaded."""
-    made = {i: make(blocks[i]) for i in todo}
-    jobs = [(i, kind, fn) for i in todo for kind, fn, _, _ in made[i]]
+    jobs = [(i, kind, fn) for i, derivatives in made.items() for kind, fn, _, _ in derivatives]
 
     def build(job: tuple[int, str, ca.Function]) -> str | None:
         i, kind, fn = job
@@ -298,7 +298,7 @@ def _build_missing(
             failed.setdefault(i, err)
     report.reasons += [err for err in errors if err is not None]
     built = set()
-    for i in todo:
+    for i in made:
         if i in failed:  # remembered: the next build of this key does not try again
             with contextlib.suppress(OSError):
                 manifests[i].with_suffix(".failed").write_text(failed[i] + "\n")
