@@ -19,6 +19,14 @@ CASES = [
 ]
 
 
+def _central_differences(traj, s: float, duration: float, h: float = 1e-6):
+    """(v, a) of ``traj(s)`` and their central differences in time over +-h [s]."""
+    _, v, a = traj(s)
+    p_plus, v_plus, _ = traj(s + h / duration)
+    p_minus, v_minus, _ = traj(s - h / duration)
+    return v, a, (p_plus - p_minus) / (2 * h), (v_plus - v_minus) / (2 * h)
+
+
 @pytest.mark.parametrize("p0, p1, duration", CASES)
 def test_endpoints_and_zero_end_velocities(p0, p1, duration) -> None:
     for s, p_end in ((0.0, p0), (1.0, p1)):
@@ -48,16 +56,14 @@ def test_derivatives_are_those_of_the_position(p0, p1, duration) -> None:
     """Central differences in time, h = 1 us. The height is two cubics joined at the apex, so z's
     acceleration jumps there unless both ends are level (-24 (top - z0)/T^2 before, 24 (z1 - top)/T^2
     after); the sample phases avoid s = 0.5 (the apex itself is checked in the test above)."""
-    h = 1e-6
     phases = np.linspace(0.01, 0.99, 40)
     assert np.abs(phases - 0.5).min() > 0.01
     for s in phases:
-        _, v, a = swing_trajectory(p0, p1, duration, s, APEX)
-        ds = h / duration
-        p_plus, v_plus, _ = swing_trajectory(p0, p1, duration, s + ds, APEX)
-        p_minus, v_minus, _ = swing_trajectory(p0, p1, duration, s - ds, APEX)
-        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6)
-        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-4)
+        v, a, v_fd, a_fd = _central_differences(
+            lambda s: swing_trajectory(p0, p1, duration, s, APEX), s, duration
+        )
+        np.testing.assert_allclose(v, v_fd, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(a, a_fd, rtol=0, atol=1e-4)
 
 
 def test_horizontal_motion_is_the_smoothstep() -> None:
@@ -191,14 +197,12 @@ def test_the_foot_moves_back_while_it_rises_then_swings_from_there() -> None:
     moved = swing_trajectory(P0, P1, T, 0.1, APEX, vf, **kw)[0]
     assert moved[2] == pytest.approx(plain[2])  # the same rise
     assert np.dot(moved[:2] - P0[:2], d) < -0.001  # already going back
-    h = 1e-6
     for s in np.linspace(0.01, 0.99, 40):
-        _, v, a = swing_trajectory(P0, P1, T, s, APEX, vf, **kw)
-        ds = h / T
-        p_plus, v_plus, _ = swing_trajectory(P0, P1, T, s + ds, APEX, vf, **kw)
-        p_minus, v_minus, _ = swing_trajectory(P0, P1, T, s - ds, APEX, vf, **kw)
-        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-5)
-        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=5e-2)
+        v, a, v_fd, a_fd = _central_differences(
+            lambda s: swing_trajectory(P0, P1, T, s, APEX, vf, **kw), s, T
+        )
+        np.testing.assert_allclose(v, v_fd, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(a, a_fd, rtol=0, atol=5e-2)
     with pytest.raises(ConfigError):
         swing_trajectory(P0, P1, T, 0.1, APEX, 0.0, back_m=back)
     with pytest.raises(ConfigError):
@@ -279,12 +283,10 @@ def test_the_touchdown_band_is_crossed_at_constant_speed_and_the_descent_is_smoo
     assert traj(s_band)[0][2] == pytest.approx(P1[2] + cfg.touchdown_band_m, abs=1e-12)
     h = 1e-6
     for s in np.linspace(descend_start + 0.01, 0.99, 40):
-        _, v, a = traj(s)
-        p_plus, v_plus, _ = traj(s + h / duration)
-        p_minus, v_minus, _ = traj(s - h / duration)
-        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6)
+        v, a, v_fd, a_fd = _central_differences(traj, s, duration, h)
+        np.testing.assert_allclose(v, v_fd, rtol=0, atol=1e-6)
         if abs(s - s_band) > 2 * h / duration:  # the acceleration jumps where the band starts
-            np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-3)
+            np.testing.assert_allclose(a, a_fd, rtol=0, atol=1e-3)
     for s in np.linspace(0.0, 1.0, 21):  # x, y and the rise are the unbanded swing's
         banded, plain = traj(s), traj(s, band=0.0)
         np.testing.assert_allclose(banded[0][:2], plain[0][:2], atol=1e-15)
@@ -368,11 +370,9 @@ def test_a_whole_swings_velocity_and_acceleration_are_those_of_its_position(quin
     for s in np.linspace(0.005, 0.995, 199):
         if min(abs(s - e) for e in ends) < 3 * h / T:
             continue
-        _, v, a = traj(s)
-        p_plus, v_plus, _ = traj(s + h / T)
-        p_minus, v_minus, _ = traj(s - h / T)
-        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-6, err_msg=f"s={s}")
-        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-3, err_msg=f"s={s}")
+        v, a, v_fd, a_fd = _central_differences(traj, s, T, h)
+        np.testing.assert_allclose(v, v_fd, rtol=0, atol=1e-6, err_msg=f"s={s}")
+        np.testing.assert_allclose(a, a_fd, rtol=0, atol=1e-3, err_msg=f"s={s}")
         checked += 1
     assert checked > 190
     # on the plateau the foot rests at the apex
