@@ -36,6 +36,7 @@ from afmpc.model import (
     TOE_SITES,
     TRUNK_BODY,
     RobotModel,
+    apparent_mass,
     mj_to_pin,
     pin_to_mj,
     rot_z,
@@ -307,6 +308,27 @@ def test_forward_dynamics_agree(robot, states):
         err = max(err, np.abs(d.qacc - (T @ a + _Tdot_v(R, v))).max())
     _report("qacc_mj - (T a_pin + Tdot v)", err)
     assert err < 1e-9
+
+
+def test_apparent_mass_is_mujocos_response_to_a_force_at_the_sole(robot, states):
+    """apparent_mass (Pinocchio's M^-1) against MuJoCo: a force f along axis i at a foot site,
+    applied as qfrc = J_mj^T f e_i, changes that site's acceleration along i by f / m_i."""
+    f = 10.0
+    worst = 0.0
+    for qpos, qvel in states:
+        q, v = mj_to_pin(qpos, qvel)
+        robot.update(q, v)
+        d0 = _forward(robot, qpos, qvel)
+        for leg, site in enumerate(FOOT_SITES):
+            m = apparent_mass(robot.foot_jacobians()[leg, :3], robot.mass_matrix_inverse())
+            J_mj = _mj_site_jac(robot, d0, site)[:3]
+            for i in range(3):
+                d = _forward(robot, qpos, qvel, qfrc_applied=J_mj[i] * f)
+                response = J_mj[i] @ (d.qacc - d0.qacc)  # the site's extra acceleration along i
+                worst = max(worst, abs(m[i] * response / f - 1.0))
+                assert 0.0 < m[i] < robot.mass_kg
+    _report("m_i a_i / f - 1", worst)
+    assert worst < 1e-9
 
 
 # ------------------------------------------------------------------ IK

@@ -104,7 +104,7 @@ def test_foothold_with_feedback_and_changing_periods() -> None:
 
 
 def test_swing_force_is_the_pd_law_of_eq16() -> None:
-    cfg = SwingConfig(kp=(700.0, 600.0, 500.0), kd=(20.0, 10.0, 5.0))
+    cfg = SwingConfig(kp=(700.0, 600.0, 500.0), kd=(20.0, 10.0, 5.0), damping_ratio=None)
     F = swing_force(
         cfg,
         np.array([0.3, 0.1, 0.2]),
@@ -113,6 +113,26 @@ def test_swing_force_is_the_pd_law_of_eq16() -> None:
         np.array([0.8, 0.1, -0.5]),
     )
     np.testing.assert_allclose(F, [700 * 0.01 + 20 * 0.2, 10 * -0.1, 500 * -0.02], atol=1e-12)
+
+
+def test_swing_force_damps_each_axis_at_the_ratio_of_its_apparent_mass() -> None:
+    """K_D,i = 2 zeta sqrt(K_P,i m_i): a mass m_i under F_i = K_P e - K_D e' is damped at zeta (the
+    closed loop's characteristic roots are those of m s^2 + K_D s + K_P)."""
+    m = np.array([0.2, 0.15, 0.5])
+    p_des, v_des, p, v = np.zeros(3), np.zeros(3), np.zeros(3), np.array([1.0, -2.0, 0.5])
+    for zeta in (0.5, 1.0, 2.0):
+        cfg = SwingConfig(kp=(700.0, 600.0, 500.0), kd=(35.0, 20.0, 20.0), damping_ratio=zeta)
+        F = swing_force(cfg, p_des, v_des, p, v, m)
+        kd = -F / v
+        np.testing.assert_allclose(kd, 2.0 * zeta * np.sqrt(np.array(cfg.kp) * m), rtol=1e-12)
+        if zeta < 1.0:  # the loop's roots decay at zeta times its natural frequency
+            for i in range(3):
+                roots = np.roots([m[i], kd[i], cfg.kp[i]])
+                assert abs(-roots.real.max() / np.sqrt(cfg.kp[i] / m[i]) - zeta) < 1e-9
+    with pytest.raises(ConfigError, match="apparent mass"):
+        swing_force(SwingConfig(damping_ratio=1.0), p_des, v_des, p, v)
+    with pytest.raises(ConfigError, match="damping_ratio"):
+        SwingConfig(damping_ratio=0.0)
 
 
 @pytest.mark.parametrize(

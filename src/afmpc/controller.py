@@ -15,7 +15,7 @@ from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
 from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
 from afmpc.gait import DT_MAX_S, GaitSchedule, Step
-from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, rot_z
+from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, apparent_mass, rot_z
 from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
@@ -444,7 +444,11 @@ class LocomotionController:
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
             swing_target[foot] = p_des
-            F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], J[foot, :3] @ v)
+            J_sole = J[foot, :3]
+            m_sole = None
+            if cfg.swing.damping_ratio is not None:  # eq. 16's K_D from the leg's posture
+                m_sole = apparent_mass(J_sole, robot.mass_matrix_inverse())
+            F = swing_force(cfg.swing, p_des, v_des, p_feet[foot], J_sole @ v, m_sole)
             # Keep the foot level and heading along the reference yaw (the course direction, not the
             # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
             R_foot = foot_rotations[foot]

@@ -71,6 +71,13 @@ def yaw_of(R: np.ndarray) -> float:
     return float(np.arctan2(R[1, 0], R[0, 0]))
 
 
+def apparent_mass(J: np.ndarray, M_inv: np.ndarray) -> np.ndarray:
+    """1 / diag(J M^-1 J^T) (k,) [kg]: the mass a force along each of the k rows of the Jacobian J
+    (k, nv) meets, the robot otherwise free (row i's acceleration per newton along row i is
+    (J M^-1 J^T)_ii). For the sole's linear rows, what eq. 16's PD drives along x, y and z."""
+    return 1.0 / np.einsum("ij,jk,ik->i", J, M_inv, J)
+
+
 def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) [rad] of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     return pin.rpy.matrixToRpy(R)

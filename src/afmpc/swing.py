@@ -260,7 +260,13 @@ def swing_force(
     v_des: np.ndarray,
     p: np.ndarray,
     v: np.ndarray,
+    apparent_mass_kg: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Eq. 16: Cartesian PD force (3,) [N] on the swing foot."""
+    """Eq. 16: Cartesian PD force (3,) [N] on the swing foot; K_D from ``config.damping_ratio`` and
+    the sole's apparent mass (3,) along x, y, z (:func:`afmpc.model.apparent_mass`), else ``kd``."""
     kp, kd, _, _ = config.gains
+    if config.damping_ratio is not None:
+        if apparent_mass_kg is None:
+            raise ConfigError("swing damping_ratio needs the sole's apparent mass")
+        kd = 2.0 * config.damping_ratio * np.sqrt(kp * apparent_mass_kg)
     return kp * (p_des - p) + kd * (v_des - v)

@@ -36,7 +36,20 @@ class SwingConfig:
         kd: Cartesian damping of eq. 16 (x, y, z) [N s/m]. x (along the course) 35: with 20 the
             fast forward swing (0.4 m in 70-120 ms) lagged and then overshot its target, landing
             +2.7 cm ahead on average; 35 takes the bias to -0.3 cm (median |error| 36 -> 12 mm,
-            21 -> 24/32 with the old shape, 27/32 with this one).
+            21 -> 24/32 with the old shape, 27/32 with this one). Not used with damping_ratio.
+        damping_ratio: eq. 16's damping per axis from the leg's posture instead of ``kd`` (None:
+            ``kd``): K_D,i = 2 zeta sqrt(K_P,i m_i), with m_i = 1 / (J M^-1 J^T)_ii the mass a force
+            at the sole along axis i meets (:func:`afmpc.model.apparent_mass`), so each axis is
+            damped at this ratio of critical whatever the posture. The sole's vertical mass runs
+            0.24-0.77 kg through a swing (0.12-0.35 along x), so ``kd`` z 20 is damped at 0.3-0.5
+            of critical: a 1.5 m/s swing of seed 11025 lagged its rise, overshot its 0.11 m apex by
+            4.6 cm, met its stone at 3.4 m/s pitched 0.3 rad toe down and slid off the stone's
+            front corner; with 1: no overshoot, 1.4 m/s, 0.15 rad. Optimized mode, platforms
+            0.6-1.6 m, at 0.5/1.0/1.5/2.0 m/s, ``kd`` -> 1: decision seeds 11000-11059
+            57/60/57/49 -> 57/60/59/55 of 60, 11100-11159 60/60/59/52 -> 59/59/58/56, but the
+            reporting courses 7000-7099 95/99/97/93 -> 90/98/98/90 of 100 (the trunk's pitch at
+            2.0 m/s, RMS, 0.106 -> 0.066 rad): 838 -> 839 of 880 in all, not a gain; off by
+            default. ``kd`` z 35 alone: 57/57/60/52 and 59/58/58/52 on the decision seeds.
         kp_foot: stiffness keeping the foot (roll, pitch, yaw) level and heading along the course
             [N m/rad]; roll is not controllable with 5 joints and is left free. Yaw is stiffer: the
             Cartesian force of eq. 16 also turns the hip-yaw joint, and a leg that yaws during its
@@ -189,6 +202,7 @@ class SwingConfig:
     vertical_fraction: float = 0.25
     kp: tuple[float, float, float] = (700.0, 700.0, 700.0)
     kd: tuple[float, float, float] = (35.0, 20.0, 20.0)
+    damping_ratio: float | None = None
     kp_foot: tuple[float, float, float] = (0.0, 8.0, 30.0)
     kd_foot: tuple[float, float, float] = (0.0, 0.3, 1.0)
     feedback_gain_s: float = 0.1
@@ -234,6 +248,8 @@ class SwingConfig:
             raise ConfigError("swing phases need 0 < rise_end <= descend_start < 1")
         if min(self.kp) < 0.0 or min(self.kd) < 0.0:
             raise ConfigError("swing gains must be non-negative")
+        if self.damping_ratio is not None and not 0.0 < self.damping_ratio <= 10.0:
+            raise ConfigError(f"swing damping_ratio must be in (0, 10] or None, got {self.damping_ratio}")
         if not 0.0 <= self.liftoff_back_m <= 0.1:
             raise ConfigError(f"swing liftoff_back_m must be in [0, 0.1] m, got {self.liftoff_back_m}")
         if self.liftoff_back_m > 0.0 and self.vertical_fraction <= 0.0:
