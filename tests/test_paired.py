@@ -8,7 +8,7 @@ import pytest
 
 from afmpc.cli import main
 from afmpc.errors import AfmpcError
-from afmpc.paired import failure_kind, paired, paired_table
+from afmpc.paired import failure_kind, mcnemar_p, paired, paired_table
 
 
 def record(seed: int, success: bool, speed: float = 0.5, reason: str = "", mode: str = "optimized",
@@ -51,8 +51,22 @@ def test_runs_are_paired_by_task_and_counted_course_by_course() -> None:
     assert g05.tracking["rms_com_z_m"] == (pytest.approx(0.02), pytest.approx(0.02))
     assert (g20.speed_mps, g20.successes, g20.lost, g20.mean_speed_mps) == (2.0, (1, 0), [1], (1.8, None))
     table = paired_table([g05, g20])
-    assert "| optimized | 0.5 m/s | 3 → 3 of 4 | 1 | 1 | calf 1 | off a top 1 | 0.60 → 0.80 |" in table
-    assert "| 2 m/s | 1 → 0 of 1 | 0 | 1 | – | tilted 1 | 1.80 → – |" in table
+    assert "| optimized | 0.5 m/s | 3 → 3 of 4 | 1 | 1 | 1 | calf 1 | off a top 1 | 0.60 → 0.80 |" in table
+    assert "| 2 m/s | 1 → 0 of 1 | 0 | 1 | 1 | – | tilted 1 | 1.80 → – |" in table
+
+
+def test_the_split_of_won_and_lost_courses_gets_the_exact_mcnemar_p() -> None:
+    from scipy.stats import binomtest
+
+    for won, lost in ((9, 3), (6, 9), (0, 5), (12, 0), (40, 20), (1, 1)):
+        assert mcnemar_p(won, lost) == pytest.approx(binomtest(won, won + lost, 0.5).pvalue, rel=1e-12)
+    assert mcnemar_p(0, 0) == 1.0
+    assert mcnemar_p(9, 3) == pytest.approx(2 * (1 + 12 + 66 + 220) / 4096)  # by hand
+    a = [record(i, i >= 10, speed=2.0, reason=CALF) for i in range(20)]
+    b = [record(i, True, speed=2.0) for i in range(20)]
+    (g,) = paired(a, b)
+    assert (len(g.won), len(g.lost), g.p_value) == (10, 0, pytest.approx(2 / 1024))
+    assert "| 10 | 0 | 0.002 |" in paired_table([g])
 
 
 def test_sweeps_without_a_common_run_or_with_a_repeated_task_are_refused() -> None:
@@ -70,7 +84,7 @@ def test_afmpc_diff_prints_and_writes_the_comparison(tmp_path, capsys) -> None:
     out = tmp_path / "diff.json"
     assert main(["diff", str(tmp_path / "a"), str(tmp_path / "b" / "results.jsonl"), "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "| optimized | 0.5 m/s | 1 → 1 of 2 | 1 | 1 | calf 1 | tilted 1 |" in text
+    assert "| optimized | 0.5 m/s | 1 → 1 of 2 | 1 | 1 | 1 | calf 1 | tilted 1 |" in text
     assert "optimized at 0.5 m/s: won [2]; lost [1]" in text
     data = json.loads(out.read_text())
     assert data["groups"][0]["won"] == [2] and data["groups"][0]["successes"] == [1, 1]

@@ -5,11 +5,13 @@ or five lost and three won. :func:`paired` matches the runs of two results files
 ``results.jsonl``) by what makes a run the same task, whatever code or settings made it (mode,
 course seed or file, stone count, speed, start platform), and reduces each (mode, speed) group:
 successes in each, the courses won and lost, the failures by kind, the mean speed of the
-crossings and the medians of their ``plan_tracking``. ``afmpc diff A B`` prints it.
+crossings and the medians of their ``plan_tracking``, and how likely a split of the courses won and
+lost at least that uneven is if B changed nothing (:func:`mcnemar_p`). ``afmpc diff A B`` prints it.
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -19,7 +21,8 @@ from afmpc.errors import AfmpcError
 from afmpc.report import mean_of, median_of
 
 __all__ = [
-    "FAILURE_KINDS", "PairedGroup", "failure_kind", "index_runs", "paired", "paired_table", "run_identity",
+    "FAILURE_KINDS", "PairedGroup", "failure_kind", "index_runs", "mcnemar_p", "paired", "paired_table",
+    "run_identity",
 ]
 
 #: (text in a failed run's reason, its kind), checked in order.
@@ -51,6 +54,19 @@ def failure_kind(record: Mapping[str, Any]) -> str | None:
     return "other"
 
 
+def mcnemar_p(won: int, lost: int) -> float:
+    """Exact two-sided McNemar (sign) test of a paired comparison: the probability, were each of
+    the won + lost courses that changed outcome as likely to go either way, of a split at least as
+    uneven as ``won`` against ``lost`` (1 when none changed). Runs of a walking robot on courses
+    churn: a change that moves nothing can win 6 and lose 9 of 100 at 2.0 m/s (p = 0.61); a
+    small p says the courses' split is more than that churn."""
+    n = won + lost
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(won, lost) + 1))
+    return min(1.0, 2.0 * tail / 2.0**n)
+
+
 def run_identity(record: Mapping[str, Any]) -> tuple:
     """What makes two records runs of the same task, whatever code or settings made them."""
     platform = record.get("platform_m")
@@ -76,6 +92,7 @@ class PairedGroup:
         failures: (A, B) failures by kind (:func:`failure_kind`).
         mean_speed_mps: (A, B) mean average speed of the crossings [m/s] (None: none).
         tracking: per ``plan_tracking`` field, (A, B) medians over the crossings (None: none).
+        p_value: :func:`mcnemar_p` of the courses won and lost.
     """
 
     mode: str
@@ -87,6 +104,7 @@ class PairedGroup:
     failures: tuple[dict[str, int], dict[str, int]]
     mean_speed_mps: tuple[float | None, float | None]
     tracking: dict[str, tuple[float | None, float | None]]
+    p_value: float = 1.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -127,17 +145,20 @@ def _group(mode, speed, ra: list[Mapping[str, Any]], rb: list[Mapping[str, Any]]
     def speed_of(ok: list) -> float | None:
         return mean_of(r.get("avg_speed_mps") for r in ok)
 
+    won = sorted((_course(y) for x, y in pairs if y.get("success") and not x.get("success")), key=str)
+    lost = sorted((_course(x) for x, y in pairs if x.get("success") and not y.get("success")), key=str)
     return PairedGroup(
         mode=str(mode),
         speed_mps=float(speed) if speed is not None else float("nan"),
         runs=len(pairs),
         successes=(len(ok_a), len(ok_b)),
-        won=sorted((_course(y) for x, y in pairs if y.get("success") and not x.get("success")), key=str),
-        lost=sorted((_course(x) for x, y in pairs if x.get("success") and not y.get("success")), key=str),
+        won=won,
+        lost=lost,
         failures=(dict(Counter(filter(None, map(failure_kind, ra)))),
                   dict(Counter(filter(None, map(failure_kind, rb))))),
         mean_speed_mps=(speed_of(ok_a), speed_of(ok_b)),
         tracking={name: (tracking(ok_a, name), tracking(ok_b, name)) for name in TRACKING},
+        p_value=mcnemar_p(len(won), len(lost)),
     )
 
 
@@ -177,15 +198,16 @@ def _kinds(counts: Mapping[str, int]) -> str:
 def paired_table(groups: Sequence[PairedGroup]) -> str:
     """The groups as a Markdown table, one row per (mode, speed), A → B."""
     lines = [
-        "| mode | speed | crossed A → B | won | lost | failures A | failures B | mean speed [m/s] "
+        "| mode | speed | crossed A → B | won | lost | p | failures A | failures B | mean speed [m/s] "
         "| RMS height [cm] | RMS pitch [rad] | landing foot pitch [rad] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for g in groups:
         t = g.tracking
         lines.append(
             f"| {g.mode} | {g.speed_mps:g} m/s | {g.successes[0]} → {g.successes[1]} of {g.runs} "
-            f"| {len(g.won)} | {len(g.lost)} | {_kinds(g.failures[0])} | {_kinds(g.failures[1])} "
+            f"| {len(g.won)} | {len(g.lost)} | {g.p_value:.2g} "
+            f"| {_kinds(g.failures[0])} | {_kinds(g.failures[1])} "
             f"| {_pair(g.mean_speed_mps, '.2f')} | {_pair(t['rms_com_z_m'], '.1f', 100.0)} "
             f"| {_pair(t['rms_pitch_rad'], '.3f')} | {_pair(t['touchdown_foot_pitch_median_rad'], '.3f')} |"
         )
