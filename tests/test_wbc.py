@@ -17,6 +17,7 @@ from wbc_reference import (
     SEED,
     Terms,
     assert_eq13_eq14,
+    contact_acceleration,
     random_cases,
     random_state,
     replay,
@@ -96,10 +97,9 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
         assert within_limits(res.u, stance, lim, LIMIT_TOL)  # eq. 13b
         swing = np.setdiff1d(np.arange(10), idx)
         np.testing.assert_array_equal(res.u[swing], u[swing])  # only stance inputs are relaxed
-        # qdd_cmd keeps the stance feet still but for their damped pitch rate (rows 3::5), and it
-        # realizes the task acceleration exactly.
-        a_contact = np.zeros(J.shape[0])
-        a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
+        # qdd_cmd keeps the stance feet still but for their damped pitch rate (rows 3::5) and a pitch
+        # beyond the free range brought back, and it realizes the task acceleration exactly.
+        a_contact = contact_acceleration(robot, cfg, J, v, stance)
         assert np.abs(J @ res.qdd_cmd - a_contact).max(initial=0.0) <= 1e-6
         v_lin, omega = terms.R @ v[0:3], terms.R @ v[3:6]
         acc_des = wbc.task_acceleration(terms.R, terms.p, v_lin, omega, target)

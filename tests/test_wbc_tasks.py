@@ -167,3 +167,29 @@ def test_dc_pinv_is_the_dynamically_consistent_inverse() -> None:
     shift = -np.linalg.eigvalsh(lam)[0] - 0.5  # makes J M^-1 J^T + shift I indefinite, invertible
     expected = np.linalg.solve(lam + shift * np.eye(6), J @ M_inv).T
     np.testing.assert_allclose(dc_pinv(J, M_inv, shift), expected, atol=1e-10)
+
+
+def test_a_stance_foot_pitched_beyond_the_free_range_is_brought_back(robot) -> None:
+    """ContactTask's pitch rows: -kd omega - kp (theta - clip(theta, +-free)), the foot pitch theta
+    set by the ankle joint from the standing pose (toe down positive, as afmpc.metrics)."""
+    from afmpc.metrics import foot_pitch
+
+    v = np.zeros(16)
+    v[6 + 4] = 0.5  # the left ankle turning
+    brought = 0
+    for ankle in (-0.4, -0.1, 0.0, 0.1, 0.4):
+        q = robot.standing_configuration()
+        q[7 + 4] += ankle
+        s = _state(robot, q, v)
+        theta = foot_pitch(robot.foot_rotations())
+        task = ContactTask((0, 1), kd_pitch=100.0, kp_pitch=2500.0, pitch_free_rad=0.15)
+        a = task.acceleration(s)
+        omega = task.jacobian(s)[3::5] @ v
+        expected = -100.0 * omega - 2500.0 * (theta - np.clip(theta, -0.15, 0.15))
+        np.testing.assert_allclose(a[3::5], expected, rtol=1e-12, atol=1e-12)
+        assert np.all(a[[0, 1, 2, 4, 5, 6, 7, 9]] == 0.0)
+        if abs(theta[0]) > 0.15:  # brought back towards level, against its pitch
+            assert np.sign(a[3] + 100.0 * omega[0]) == -np.sign(theta[0])
+            brought += 1
+        assert abs(theta[1]) < 0.15  # the right foot, untouched, is level: damping only
+    assert brought == 2  # the two +-0.4 rad ankles

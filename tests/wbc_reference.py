@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from afmpc.contact import ContactLimits
 from afmpc.dynamics import foot_input_index
+from afmpc.metrics import foot_pitch
 from afmpc.model import FOOT_SITES, L_SELECT, N_LEG, RobotModel, rot_z, rpy_from_matrix
 from afmpc.types import BodyTarget
 from afmpc.wbc import Wbc, WbcConfig
@@ -86,6 +87,17 @@ def within_limits(u: np.ndarray, stance, lim: ContactLimits, tol: float, cop=Non
     return bool(ok)
 
 
+def contact_acceleration(robot, cfg: WbcConfig, J: np.ndarray, v: np.ndarray, stance) -> np.ndarray:
+    """The stance feet's contact-task acceleration, from the foot pitch of afmpc.metrics: zero but
+    the pitch rows (3::5), -kd omega_pitch - kp (theta - clip(theta, -free, free))."""
+    a = np.zeros(J.shape[0])
+    a[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
+    theta = foot_pitch(robot.foot_rotations())[[f for f in range(2) if stance[f]]]
+    free = cfg.foot_pitch_free_rad
+    a[3::5] -= cfg.kp_foot_pitch * (theta - np.clip(theta, -free, free))
+    return a
+
+
 def assert_eq13_eq14(robot, cfg: WbcConfig, res, call, terms: Terms) -> None:
     """One WBC result against the equations, with terms computed apart from the WBC: eq. 13a (the
     floating-base rows hold with the relaxed input), eq. 14 (the torques are the joint rows of
@@ -104,8 +116,7 @@ def assert_eq13_eq14(robot, cfg: WbcConfig, res, call, terms: Terms) -> None:
     assert within_limits(res.u, stance, cfg.limits, LIMIT_TOL, cop)  # eq. 13b
     swing = np.setdiff1d(np.arange(10), idx)
     np.testing.assert_array_equal(res.u[swing], u[swing])
-    a_contact = np.zeros(J.shape[0])
-    a_contact[3::5] = -cfg.kd_foot_pitch * (J[3::5] @ v)
+    a_contact = contact_acceleration(robot, cfg, J, v, stance)
     assert np.abs(J @ res.qdd_cmd - a_contact).max(initial=0.0) <= 1e-6
     for foot, acc in (swing_acc or {}).items():
         # the foot's acceleration J qdd + Jdot v (Jdot v: the model's drift, checked against finite

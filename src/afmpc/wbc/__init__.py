@@ -38,6 +38,7 @@ from afmpc.wbc.tasks import (
     SwingFootTask,
     Task,
     TickState,
+    pitch_excess,
 )
 
 __all__ = [
@@ -55,6 +56,7 @@ __all__ = [
 
 
 _NO_COP = np.zeros((2, 2))  # the kernel's cop argument when there is none
+_NO_EXCESS = np.zeros(2)  # its pitch_excess argument when the pitch is not brought back
 
 
 class _Pattern:
@@ -106,13 +108,18 @@ class Wbc:
         """The task levels of one tick, highest priority first."""
         feet = sorted(swing_acc) if swing_acc else []
         return [
-            [ContactTask(stance, kd_pitch=self.config.kd_foot_pitch)] if stance else [],
+            [self._contact_task(stance)] if stance else [],
             [SwingFootTask(tuple(feet), acc=np.concatenate([swing_acc[f] for f in feet]))] if feet else [],
             [
                 BodyPositionTask(target, self._kp_pos, self._kd_pos),
                 BodyOrientationTask(target, self._kp_ori, self._kd_ori),
             ],
         ]
+
+    def _contact_task(self, stance: tuple[int, ...]) -> ContactTask:
+        c = self.config
+        return ContactTask(stance, kd_pitch=c.kd_foot_pitch, kp_pitch=c.kp_foot_pitch,
+                           pitch_free_rad=c.foot_pitch_free_rad)
 
     def task_acceleration(
         self, R: np.ndarray, p: np.ndarray, v_lin: np.ndarray, omega: np.ndarray, target: BodyTarget
@@ -168,6 +175,9 @@ class Wbc:
         rows, rows_lo, rows_hi = self._contact_limit.foot_block
         e_ori = -pin.log3(pin.rpy.rpyToMatrix(*target.rpy) @ R.T)  # as BodyOrientationTask's
         has_cop = cop is not None and bool(stance)
+        excess = _NO_EXCESS
+        if self.config.kp_foot_pitch > 0.0 and stance:  # as ContactTask's
+            excess = pitch_excess(robot.foot_rotations(), self.config.foot_pitch_free_rad)
         # C-ordered arrays throughout (Pinocchio's M and R are column-major): the types warm_up
         # compiled for, so no tick waits for another specialization
         c = np.ascontiguousarray
@@ -175,7 +185,8 @@ class Wbc:
             M, c(robot.mass_matrix_inverse()), robot.nonlinear_effects(), c(R), c(p), c(v),
             robot.foot_jacobians(), float(np.cos(yaw)), float(np.sin(yaw)), pattern.feet, c(u, float),
             c(target.p, float), c(target.v, float), c(target.a, float), e_ori, c(target.omega, float),
-            self._gains, float(self.config.kd_foot_pitch), float(self.config.damping), rows, rows_lo,
+            self._gains, float(self.config.kd_foot_pitch), float(self.config.kp_foot_pitch), excess,
+            float(self.config.damping), rows, rows_lo,
             rows_hi, c(cop, float) if has_cop else _NO_COP, has_cop, robot.tau_max,
         )
         if not ok:

@@ -85,7 +85,7 @@ def dc_pinv(J, M_inv, damping):
 
 @numba.njit(cache=True)
 def build(M, M_inv, h, R, p, v, J, cos_yaw, sin_yaw, feet, u, p_ref, v_ref, a_ref, e_ori, omega_ref,
-          gains, kd_pitch, damping, rows, lo_u, hi_u, cop, has_cop, tau_max):
+          gains, kd_pitch, kp_pitch, pitch_excess, damping, rows, lo_u, hi_u, cop, has_cop, tau_max):
     """The tick's QP in one flat array (see :func:`layout`): the contact rows of the stance feet from
     their frame Jacobians ``J`` (2, 6, 16) as :meth:`afmpc.model.RobotModel.contact_jacobians` forms
     them, then the task stack and the QP. ``gains`` (4, 3): kp_pos, kd_pos, kp_ori, kd_ori.
@@ -136,6 +136,9 @@ def build(M, M_inv, h, R, p, v, J, cos_yaw, sin_yaw, feet, u, p_ref, v_ref, a_re
                 for t in range(NV):
                     acc += Jst[r, t] * v[t]
                 a1[r] = -kd_pitch * acc
+        if kp_pitch > 0.0:  # a pitch beyond the free range brought back (ContactTask's)
+            for k in range(ns):
+                a1[N_INPUT * k + ROW_PITCH] -= kp_pitch * pitch_excess[feet[k]]
         J_bar, ok = dc_pinv(Jst, M_inv, damping)
         qdd = matvec(J_bar, a1)
         N = -matmul(J_bar, Jst)
@@ -216,7 +219,8 @@ def warm_up() -> None:
     build(
         np.eye(NV), np.eye(NV), z16, np.eye(3), z3, z16, np.zeros((2, 6, NV)), 1.0, 0.0,
         np.zeros(1, np.int64),
-        np.zeros(10), z3, z3, z3, z3, z3, np.zeros((4, 3)), 0.0, 1e-8, np.zeros((N_ROWS, N_INPUT)),
+        np.zeros(10), z3, z3, z3, z3, z3, np.zeros((4, 3)), 0.0, 0.0, np.zeros(2), 1e-8,
+        np.zeros((N_ROWS, N_INPUT)),
         np.zeros(N_ROWS), np.zeros(N_ROWS), np.zeros((2, 2)), False, np.ones(10),
     )
 

@@ -42,6 +42,20 @@ class WbcConfig:
             stops the rotation, the foot rolls over the edge and slides off (measured: 37/50 courses
             of seeds 1000-1049 and 83/100 of seeds 2000-2099 without, 43/50 and 92/100 with 100;
             30 and 300 gave 42/50 and 41/50). Only damping: a tilted stone's surface is unknown.
+        kp_foot_pitch: stiffness [1/s^2] bringing a stance foot's pitch back within
+            foot_pitch_free_rad of level: the contact task asks for -kp_foot_pitch * (theta -
+            clip(theta, -free, free)) more pitch acceleration (theta: the foot's pitch, toe down
+            positive, :func:`afmpc.wbc.tasks.pitch_excess`). No stone top is steeper than the
+            generator's tilt (``CourseParams.tilt_max_rad`` 0.15), so a foot pitched beyond it
+            cannot lie flat on its stone: it touches with one edge, and damping alone held it so.
+            At 2.0 m/s feet land 0.27 rad toe down (median), on a short stone's front corner, and
+            slid 4-6 cm forward over it during the stance (seed 11052: from 1.581 to 1.641 m, past
+            the front edge at 1.638); the next lift-off's toe then caught the next stone's rear
+            face, or the foot slid off the front (most touchdowns off a top at 1.5 and 2.0 m/s).
+            2500 = kd_foot_pitch^2 / 4, critically damped: the same foot lies flat in 30 ms and
+            stays at 1.587 m. See BENCHMARKS.md (eleventh session) for the sweeps. 0: off.
+        foot_pitch_free_rad: the stance foot's pitch left free (damped only) [rad]: the steepest
+            stone top the controller expects.
     """
 
     kp_pos: tuple[float, float, float] = (100.0, 100.0, 100.0)
@@ -56,6 +70,8 @@ class WbcConfig:
     eps_abs: float = 1e-6
     max_iter: int = 200
     kd_foot_pitch: float = 100.0
+    kp_foot_pitch: float = 2500.0
+    foot_pitch_free_rad: float = 0.15
     qp_solver: str = "daqp"
     compiled: bool = True
 
@@ -70,6 +86,11 @@ class WbcConfig:
             raise ConfigError(f"WBC damping must be > 0, got {self.damping}")
         if self.kd_foot_pitch < 0.0:
             raise ConfigError(f"WBC kd_foot_pitch must be >= 0, got {self.kd_foot_pitch}")
+        if self.kp_foot_pitch < 0.0:
+            raise ConfigError(f"WBC kp_foot_pitch must be >= 0, got {self.kp_foot_pitch}")
+        free = self.foot_pitch_free_rad
+        if not 0.0 <= free < 1.5:
+            raise ConfigError(f"WBC foot_pitch_free_rad must be in [0, 1.5) rad, got {free:g}")
 
     @property
     def qp(self) -> QpSettings:

@@ -165,15 +165,33 @@ class FootTask(Task):
 @dataclass(slots=True)
 class ContactTask(FootTask):
     """The stance feet stay still (paper: J_c qdd = 0, Jdot_c neglected), but for their pitch rate,
-    damped with ``kd_pitch`` [1/s] (see :attr:`WbcConfig.kd_foot_pitch`)."""
+    damped with ``kd_pitch`` [1/s], and a pitch beyond ``pitch_free_rad`` of level, brought back with
+    ``kp_pitch`` [1/s^2] (see :attr:`WbcConfig.kd_foot_pitch` and ``kp_foot_pitch``)."""
 
     kd_pitch: float = 0.0
+    kp_pitch: float = 0.0
+    pitch_free_rad: float = 0.0
 
     def acceleration(self, s: TickState) -> np.ndarray:
         a = np.zeros(N_FOOT_ROWS * len(self.feet))
         if self.kd_pitch > 0.0:
             a[ROW_PITCH::N_FOOT_ROWS] = -self.kd_pitch * (self.jacobian(s)[ROW_PITCH::N_FOOT_ROWS] @ s.v)
+        if self.kp_pitch > 0.0:
+            excess = pitch_excess(s.robot.foot_rotations(), self.pitch_free_rad)
+            for k, f in enumerate(self.feet):
+                a[N_FOOT_ROWS * k + ROW_PITCH] -= self.kp_pitch * excess[f]
         return a
+
+
+def pitch_excess(rotations: np.ndarray, free_rad: float) -> np.ndarray:
+    """How far (2,) [rad] each foot's pitch (toe down positive, from its world rotation (2, 3, 3), as
+    :func:`afmpc.metrics.foot_pitch`) lies beyond +-``free_rad``; 0 within it."""
+    out = np.zeros(2)
+    for f in range(2):
+        ax = rotations[f][:, 0]
+        theta = float(np.arctan2(-ax[2], np.hypot(ax[0], ax[1])))
+        out[f] = theta - min(max(theta, -free_rad), free_rad)
+    return out
 
 
 @dataclass(slots=True)
