@@ -156,4 +156,7 @@ def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> No
     assert jumps[0].size > 10 and jumps[1].size > 10
     far = [int(np.sum(j > 0.03)) for j in jumps]
     assert far[0] >= 2 and far[1] < far[0]
-    assert np.sum(jumps[1] < 1e-3) > np.sum(jumps[0] < 1e-3)
+    # and their targets start nearer their feet in all (0.26 -> 0.12 m over 16 swings; on the box
+    # stones before 2026-12-24 the swings starting within 1 mm of the foot were counted instead,
+    # 13 in both runs on the mesh stones)
+    assert np.sum(jumps[1]) < 0.75 * np.sum(jumps[0])

@@ -151,7 +151,8 @@ def test_ray_sweep_gives_the_pool_records(tmp_path) -> None:
     assert not ray.is_initialized()  # the instance started for the sweep is stopped after it
     assert [r["key"] for r in on_ray] == [t.key for t in tasks]
     assert _close([_comparable(r) for r in on_ray], [_comparable(r) for r in pool])
-    assert all(r["steps"] > 0 for r in on_ray)
+    # they walked (a foot standing from the first tick has no touchdown, so 0.3 s may hold none)
+    assert all(r["outcome"] == "walked" and r["duration_s"] == pytest.approx(0.3) for r in on_ray)
     # the Ray results file resumes like the pool's
     again = FakeEngine()
     assert sweep.run_sweep(tasks, 2, tmp_path / "ray.jsonl", progress=False, engine=again) == on_ray

@@ -85,7 +85,7 @@ def _points_over(stone: Stone) -> list[tuple[float, float]]:
 
 
 def test_stone_geoms_are_named_static_and_typed(model: mujoco.MjModel, course: Terrain) -> None:
-    expected = {"flat": mujoco.mjtGeom.mjGEOM_BOX, "tilted": mujoco.mjtGeom.mjGEOM_MESH,
+    expected = {"flat": mujoco.mjtGeom.mjGEOM_MESH, "tilted": mujoco.mjtGeom.mjGEOM_MESH,
                 "rounded": mujoco.mjtGeom.mjGEOM_MESH}
     for i, stone in enumerate(course.stones):
         gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, stone_geom_name(i))
@@ -195,3 +195,50 @@ def test_cameras_light_and_robot_start(course: Terrain) -> None:
     assert model.nlight >= 1
     # the robot's MJCF pose stands over the start foothold
     assert data.xpos[trunk][0] == pytest.approx(course.start_foot_x)
+
+
+def _dropped_foot(stone: Stone, as_box: bool, vz_mps: float) -> tuple[float, float]:
+    """(deepest, final) penetration [m] of a foot capsule of the robot's (its geom's size, contact
+    parameters and the model's options) dropped level at ``vz_mps`` onto a stone built by the
+    scene (``as_box``: as the box geom the scene used before), pushed down with 100 N for 0.1 s."""
+    course = Terrain((Stone(x=0.6, top=0.0, size_x=1.6, size_y=1.0, shape="flat"), stone,
+                      Stone(x=3.3, top=0.0, size_x=1.2, size_y=1.0, shape="flat")))
+    spec = build_spec(course, ROBOT_XML)
+    robot = mujoco.MjModel.from_xml_path(str(ROBOT_XML))
+    foot = robot.geom("L_foot")
+    if as_box:
+        g = spec.geom(stone_geom_name(1))
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.meshname = ""
+        g.size = [0.5 * stone.size_x, 0.5 * stone.size_y, 0.5 * PARAMS.stone_depth_m]
+        g.pos = [stone.x, stone.y, stone.top - 0.5 * PARAMS.stone_depth_m]
+    r = float(foot.size[0])
+    body = spec.worldbody.add_body(name="dropped", pos=[stone.x - 0.02, stone.y, stone.top + r + 1e-4])
+    body.add_freejoint()
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r, 0, 0], fromto=[-0.04, 0, 0, 0.08, 0, 0],
+                  mass=0.5, condim=int(foot.condim[0]), friction=list(foot.friction),
+                  solref=list(foot.solref), solimp=list(foot.solimp), contype=1, conaffinity=0)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    b = m.body("dropped").id
+    dof = m.jnt_dofadr[m.body_jntadr[b]]
+    d.qvel[dof] = 1.0  # moving forward, as a landing foot
+    d.qvel[dof + 2] = vz_mps
+    deepest = 0.0
+    for _ in range(round(0.1 / m.opt.timestep)):
+        d.xfrc_applied[b, 2] = -100.0
+        mujoco.mj_step(m, d)
+        deepest = max(deepest, stone.top + r - d.xpos[b][2])
+    return deepest, stone.top + r - d.xpos[b][2]
+
+
+@pytest.mark.parametrize("size_x", [0.04, 0.1])
+def test_a_foot_landing_fast_stays_on_a_flat_stone(size_x: float) -> None:
+    """A line foot meeting a flat stone at 3.5 m/s stops within 2.5 cm and rests at its 1 mm depth;
+    the box geom the scene used before let it sink through (checked, so the test can fail)."""
+    stone = Stone(x=1.5, top=0.03, size_x=size_x, size_y=0.6, shape="flat")
+    deepest, final = _dropped_foot(stone, as_box=False, vz_mps=-3.5)
+    assert deepest < 0.025 and final < 0.002, (deepest, final)
+    slow_mesh, slow_box = _dropped_foot(stone, False, -1.5), _dropped_foot(stone, True, -1.5)
+    assert abs(slow_mesh[0] - slow_box[0]) < 5e-4 and slow_box[1] < 0.002  # slow: the two agree
+    assert _dropped_foot(stone, as_box=True, vz_mps=-3.5)[1] > 0.02  # the box loses the foot

@@ -3,7 +3,12 @@
 Every stone becomes one static geom ``stone_<i>`` (i = index in ``terrain.stones``) whose top
 surface is exactly :meth:`Stone.height_at <afmpc.terrain.Stone.height_at>`:
 
-- flat: a box whose top face is at ``top``;
+- flat: a convex mesh, the box-shaped prism whose top face is at ``top``. Not a box geom: MuJoCo's
+  capsule-box collider loses a capsule whose axis has entered the box: the robot's foot capsule
+  landing level at 2.5 m/s or more (2.0 m/s walking meets its stones at up to 3.4 m/s) sank 4 to
+  60 cm into a flat stone, through a 4 cm one, where the convex-mesh collider (``multiccd`` on)
+  stops it within 16 mm and leaves it at the box's resting depth (``tests/test_scene.py``); at
+  1.5 m/s the two agree;
 - tilted: a convex mesh, the prism over the footprint whose top is the tilted plane. Not a rotated
   box: a box's sides lean with its tilt and would reach out under the gaps (0.2 m at 0.4 rad over
   the stone's depth), where the terrain model says there is no stone;
@@ -180,13 +185,6 @@ def _add_stone(spec: mujoco.MjSpec, index: int, stone: Stone, material: str,
         friction=list(params.friction),
         material=material,
     )
-    if stone.shape == "flat":
-        # a box: MuJoCo's box colliders are exact and cheaper than a mesh's
-        half_depth = 0.5 * params.stone_depth_m
-        geom.type = mujoco.mjtGeom.mjGEOM_BOX
-        geom.size = [0.5 * stone.size_x, 0.5 * stone.size_y, half_depth]
-        geom.pos = top_centre - np.array([0.0, 0.0, half_depth])
-        return
     mesh = spec.add_mesh(name=f"{stone_geom_name(index)}_mesh")
     # No faces given: MuJoCo meshes the vertices' convex hull, which is the (convex) prism itself.
     mesh.uservert = prism_vertices(stone, params.stone_depth_m, params.arc_sag_m).ravel()
