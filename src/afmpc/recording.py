@@ -7,7 +7,7 @@ MuJoCo's kinematics; nothing is simulated again. One timeline, ``sim_time`` [s],
 - ``world/robot/<body>``: each robot body's pose (``Transform3D``) at ``fps`` frames per second,
   its geoms (boxes, capsules, cylinders, spheres) drawn once in the body's frame under
   ``world/robot/<body>/geom_<g>``;
-- ``world/stones/<geom>``: the stones (boxes and the meshes of tilted and rounded stones), static;
+- ``world/stones/<geom>``: the stones (their convex meshes; a box geom would be drawn as a box), static;
 - ``world/com``: the trunk CoM, and ``world/com/reference``: the CoM the controller tracks (the plan
   in the optimized mode) at ``fps``; ``world/com/path`` and ``world/com/reference_path`` as lines;
 - ``world/footholds/actual`` (every touchdown) and ``world/footholds/planned`` (the plan's, when a

@@ -5,7 +5,7 @@ surface is exactly :meth:`Stone.height_at <afmpc.terrain.Stone.height_at>`:
 
 - flat: a convex mesh, the box-shaped prism whose top face is at ``top``. Not a box geom: MuJoCo's
   capsule-box collider loses a capsule whose axis has entered the box: the robot's foot capsule
-  landing level at 2.5 m/s or more (2.0 m/s walking meets its stones at up to 3.4 m/s) sank 4 to
+  landing level at 2.5 m/s or more (a 1.5 m/s swing met its stone at 3.4 m/s) sank 4 to
   60 cm into a flat stone, through a 4 cm one, where the convex-mesh collider (``multiccd`` on)
   stops it within 16 mm and leaves it at the box's resting depth (``tests/test_scene.py``); at
   1.5 m/s the two agree;
