@@ -82,7 +82,10 @@ class SwingConfig:
             and the next swing clips the stone's top. A toe-down landing first touches near the
             stone's front edge, where the same push turns the foot flat onto the stone. The
             landing-pitch target and crossing pull apart until the stance foot's rotation is
-            controlled where it touches (its contact point, not the nominal sole).
+            controlled where it touches (its contact point, not the nominal sole). All of the above
+            ran on box-geom stones, through which MuJoCo let a foot landing at 2.5 m/s or more sink
+            (``afmpc.scene``): on the mesh stones since 7b7267b, kd_foot 1.0 crossed 155 instead of
+            174 of 200 at 2.0 m/s (seeds 11000-11199; 65 on the boxes), landing at 0.044 rad.
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
