@@ -78,7 +78,8 @@ def test_torques_follow_eq14_within_limits(robot, heavy: bool) -> None:
     """Random states, patterns, inputs and targets; heavy: 350 N of MPC normal force with force
     relaxation made expensive (w_du = 1e4; at the default 0.01 the QP sheds up to 260 N of du
     rather than touch a torque limit), so that eq. 13c binds."""
-    cfg = WbcConfig(w_du=1e4) if heavy else WbcConfig()
+    # heavy: with the stance feet's pitch brought back as well (kp_foot_pitch, off by default)
+    cfg = WbcConfig(w_du=1e4, kp_foot_pitch=2500.0) if heavy else WbcConfig()
     wbc = Wbc(robot, cfg)  # one instance through all cases: warm starts and pattern changes
     lim = ContactLimits()
     binding = 0

@@ -46,8 +46,11 @@ def _assert_same_problem(ref, comp) -> None:
 
 
 @pytest.mark.parametrize("heavy", [False, True])
-def test_compiled_build_is_the_reference_qp(robot, heavy: bool) -> None:
-    ref, comp = _pair(robot, w_du=1e4 if heavy else 0.01)
+@pytest.mark.parametrize("kp_pitch", [0.0, 2500.0])
+def test_compiled_build_is_the_reference_qp(robot, heavy: bool, kp_pitch: float) -> None:
+    """With the stance feet's pitch brought back (kp_foot_pitch) or not: the random states pitch
+    many feet beyond foot_pitch_free_rad."""
+    ref, comp = _pair(robot, w_du=1e4 if heavy else 0.01, kp_foot_pitch=kp_pitch)
     for q, v, stance, u, target, _ in random_cases(robot, heavy):
         call = (q, v, np.array(stance), u, target)
         robot.update(q, v)

@@ -53,7 +53,11 @@ class WbcConfig:
             the front edge at 1.638); the next lift-off's toe then caught the next stone's rear
             face, or the foot slid off the front (most touchdowns off a top at 1.5 and 2.0 m/s).
             2500 = kd_foot_pitch^2 / 4, critically damped: the same foot lies flat in 30 ms and
-            stays at 1.587 m. See BENCHMARKS.md (eleventh session) for the sweeps. 0: off.
+            stays at 1.587 m. On the box stones of then, seeds 11000-11199 at 2.0 m/s crossed 159
+            -> 174 of 200 (p = 0.003). But much of that slide was MuJoCo's capsule-box collider
+            losing the foot in the corner (``afmpc.scene``). On the mesh stones, 0 -> 2500 gives
+            196 / 198 / 200 / 174 -> 195 / 199 / 200 / 174 at 0.5 / 1.0 / 1.5 / 2.0 m/s, and costs 5
+            us a tick, so it is off (0) by default. See BENCHMARKS.md (eleventh session).
         foot_pitch_free_rad: the stance foot's pitch left free (damped only) [rad]: the steepest
             stone top the controller expects.
     """
@@ -70,7 +74,7 @@ class WbcConfig:
     eps_abs: float = 1e-6
     max_iter: int = 200
     kd_foot_pitch: float = 100.0
-    kp_foot_pitch: float = 2500.0
+    kp_foot_pitch: float = 0.0
     foot_pitch_free_rad: float = 0.15
     qp_solver: str = "daqp"
     compiled: bool = True
