@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from afmpc.metrics import GOAL_REACHED, MIN_FLIGHT_S, foot_pitch, plan_tracking, touchdowns, walk_outcome
+from afmpc.metrics import GOAL_REACHED, MIN_FLIGHT_S, plan_tracking, touchdowns, walk_outcome
+from afmpc.model import foot_pitch
 from afmpc.summary import Touchdown
 
 

@@ -172,7 +172,7 @@ def test_dc_pinv_is_the_dynamically_consistent_inverse() -> None:
 def test_a_stance_foot_pitched_beyond_the_free_range_is_brought_back(robot) -> None:
     """ContactTask's pitch rows: -kd omega - kp (theta - clip(theta, +-free)), the foot pitch theta
     set by the ankle joint from the standing pose (toe down positive, as afmpc.metrics)."""
-    from afmpc.metrics import foot_pitch
+    from afmpc.model import foot_pitch
 
     v = np.zeros(16)
     v[6 + 4] = 0.5  # the left ankle turning

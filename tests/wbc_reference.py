@@ -11,8 +11,7 @@ import pinocchio as pin
 
 from afmpc.contact import ContactLimits
 from afmpc.dynamics import foot_input_index
-from afmpc.metrics import foot_pitch
-from afmpc.model import FOOT_SITES, L_SELECT, N_LEG, RobotModel, rot_z, rpy_from_matrix
+from afmpc.model import FOOT_SITES, L_SELECT, N_LEG, RobotModel, foot_pitch, rot_z, rpy_from_matrix
 from afmpc.types import BodyTarget
 from afmpc.wbc import Wbc, WbcConfig
 

@@ -24,7 +24,6 @@ from afmpc.factory import (  # noqa: F401  (the options and terrains of a run ar
 from afmpc.metrics import (
     GOAL_MARGIN_M,
     GOAL_REACHED,
-    foot_pitch,
     foothold_errors,
     plan_tracking,
     planned_landings,
@@ -32,7 +31,7 @@ from afmpc.metrics import (
     touchdowns,
     walk_outcome,
 )
-from afmpc.model import RobotModel
+from afmpc.model import RobotModel, foot_pitch
 from afmpc.reproducible import blas_threads
 from afmpc.sim import Logger, Simulator
 from afmpc.summary import HeightSummary, RateRange, TimingStats, WalkSummary

@@ -90,12 +90,6 @@ def plan_tracking(log: dict[str, np.ndarray], tds: Sequence[Touchdown]) -> PlanT
     )
 
 
-def foot_pitch(rotations: np.ndarray) -> np.ndarray:
-    """Pitch (2,) [rad] of each foot's x axis from its world rotation (2, 3, 3): positive = toe down."""
-    ax = rotations[:, :, 0]
-    return np.arctan2(-ax[:, 2], np.hypot(ax[:, 0], ax[:, 1]))
-
-
 def walk_outcome(fell: bool, reason: str, flat: bool, missed_footholds: int) -> tuple[bool, str]:
     """The success rule: on flat ground, not falling; on a course, reaching the goal (trunk past its
     near edge by GOAL_MARGIN_M with a foot on it) with every touchdown on a stone top. Returns

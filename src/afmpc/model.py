@@ -78,6 +78,12 @@ def apparent_mass(J: np.ndarray, M_inv: np.ndarray) -> np.ndarray:
     return 1.0 / np.einsum("ij,jk,ik->i", J, M_inv, J)
 
 
+def foot_pitch(rotations: np.ndarray) -> np.ndarray:
+    """Pitch (2,) [rad] of each foot's x axis from its world rotation (2, 3, 3): positive = toe down."""
+    ax = rotations[:, :, 0]
+    return np.arctan2(-ax[:, 2], np.hypot(ax[:, 0], ax[:, 1]))
+
+
 def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) [rad] of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     return pin.rpy.matrixToRpy(R)

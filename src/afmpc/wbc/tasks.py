@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from afmpc.model import L_SELECT, RobotModel, rot_z, yaw_of
+from afmpc.model import L_SELECT, RobotModel, foot_pitch, rot_z, yaw_of
 from afmpc.types import BodyTarget
 
 NV = 16
@@ -184,14 +184,10 @@ class ContactTask(FootTask):
 
 
 def pitch_excess(rotations: np.ndarray, free_rad: float) -> np.ndarray:
-    """How far (2,) [rad] each foot's pitch (toe down positive, from its world rotation (2, 3, 3), as
-    :func:`afmpc.metrics.foot_pitch`) lies beyond +-``free_rad``; 0 within it."""
-    out = np.zeros(2)
-    for f in range(2):
-        ax = rotations[f][:, 0]
-        theta = float(np.arctan2(-ax[2], np.hypot(ax[0], ax[1])))
-        out[f] = theta - min(max(theta, -free_rad), free_rad)
-    return out
+    """How far (2,) [rad] each foot's pitch (:func:`afmpc.model.foot_pitch`, from its world rotation
+    (2, 3, 3)) lies beyond +-``free_rad``; 0 within it."""
+    theta = foot_pitch(rotations)
+    return theta - np.clip(theta, -free_rad, free_rad)
 
 
 @dataclass(slots=True)
