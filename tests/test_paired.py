@@ -56,10 +56,14 @@ def test_runs_are_paired_by_task_and_counted_course_by_course() -> None:
 
 
 def test_the_split_of_won_and_lost_courses_gets_the_exact_mcnemar_p() -> None:
-    from scipy.stats import binomtest
+    import math
+
+    def two_tails(won: int, lost: int) -> float:  # the binomial's two tails at p = 1/2, summed
+        n = won + lost
+        return min(1.0, 2.0 * sum(math.comb(n, k) for k in range(min(won, lost) + 1)) / 2.0**n)
 
     for won, lost in ((9, 3), (6, 9), (0, 5), (12, 0), (40, 20), (1, 1)):
-        assert mcnemar_p(won, lost) == pytest.approx(binomtest(won, won + lost, 0.5).pvalue, rel=1e-12)
+        assert mcnemar_p(won, lost) == pytest.approx(two_tails(won, lost), rel=1e-12)
     assert mcnemar_p(0, 0) == 1.0
     assert mcnemar_p(9, 3) == pytest.approx(2 * (1 + 12 + 66 + 220) / 4096)  # by hand
     a = [record(i, i >= 10, speed=2.0, reason=CALF) for i in range(20)]

@@ -11,7 +11,6 @@ lost at least that uneven is if B changed nothing (:func:`mcnemar_p`). ``afmpc d
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -60,11 +59,11 @@ def mcnemar_p(won: int, lost: int) -> float:
     uneven as ``won`` against ``lost`` (1 when none changed). Runs of a walking robot on courses
     churn: a change that moves nothing can win 6 and lose 9 of 100 at 2.0 m/s (p = 0.61); a
     small p says the courses' split is more than that churn."""
-    n = won + lost
-    if n == 0:
+    if won + lost == 0:
         return 1.0
-    tail = sum(math.comb(n, k) for k in range(min(won, lost) + 1))
-    return min(1.0, 2.0 * tail / 2.0**n)
+    from scipy.stats import binomtest  # only here: afmpc diff's tables
+
+    return float(binomtest(won, won + lost, 0.5).pvalue)
 
 
 def run_identity(record: Mapping[str, Any]) -> tuple:
