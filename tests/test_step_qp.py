@@ -158,6 +158,26 @@ def test_the_phase_target_leaves_a_robot_on_its_plan_alone():
         StepQp(touchdown_target="now")
 
 
+def test_a_step_lengthened_for_its_swing_is_not_cut_short_again():
+    """``t_min_s`` (a late lift-off's swing, ``SwingConfig.liftoff_extends``) raises the shortest
+    remaining time, within the longest; a robot ahead, which would step in 80 ms, then steps when
+    the swing can."""
+    from afmpc.reference import StepPlan
+    from afmpc.step_events import step_problem
+
+    plan = StepPlan(np.array([0.3, -0.1, 0.0]), (0.2, 0.4), -0.2, 0.3)
+    c, xi = np.array([0.0, 0.0]), np.array([0.25, -0.02])  # the DCM ahead: step sooner
+    args = (OMEGA, c, xi, np.array([0.05, 0.0]), np.array([0.0, 0.0]), 5, 0.15, 0.07, 0.15)
+    free = step_problem(CFG, plan, *args)
+    assert free.t_bounds_s[0] == pytest.approx((1 - 0.07 / 0.15) * 5 * 0.02)
+    assert solve_step_qp(free, CFG, DAQP).t_remaining_s < 0.085
+    held = step_problem(CFG, plan, *args, t_min_s=0.09)
+    assert held.t_bounds_s == pytest.approx((0.09, 5 * 0.05 - 0.07))
+    assert solve_step_qp(held, CFG, DAQP).t_remaining_s == pytest.approx(0.09, abs=1e-6)
+    capped = step_problem(CFG, plan, *args, t_min_s=0.5)  # never beyond the step's longest
+    assert capped.t_bounds_s[0] == pytest.approx(capped.t_bounds_s[1])
+
+
 def test_the_step_plan_is_the_plans_touchdown_and_its_lateral_dcm_is_the_lip_gaits(plan):
     """The QP's data from the plan: the uncorrected foothold, the stone's bound about it, and the
     nominal LIP gait's sideways DCM offset w / (1 + exp(omega T_next)) against the plan's own."""

@@ -341,6 +341,11 @@ def test_swing_gains_are_the_config_tuples() -> None:
     assert kp.tolist() == [1.0, 2.0, 3.0] and kd.tolist() == list(cfg.kd)
     assert kp_foot.tolist() == list(cfg.kp_foot) and kd_foot.tolist() == [0.5, 0.25, 0.125]
     assert cfg.gains is cfg.gains and not kp.flags.writeable  # made once, shared read-only
+    # while the foot rises: the foot's own gains unless set
+    assert [g.tolist() for g in cfg.rise_gains] == [kp_foot.tolist(), kd_foot.tolist()]
+    rise = SwingConfig(kd_foot=(0.5, 0.25, 0.125), kp_foot_rise=(0.0, 30.0, 30.0))
+    assert [g.tolist() for g in rise.rise_gains] == [[0.0, 30.0, 30.0], [0.5, 0.25, 0.125]]
+    assert rise.rise_gains is rise.rise_gains and not rise.rise_gains[1].flags.writeable
 
 
 def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
@@ -364,6 +369,35 @@ def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():
     assert swing_shape(on, 0.19, 0.096)[0] == pytest.approx(on.vertical_fraction)
     assert swing_shape(on, 0.6, 0.096)[0] < on.vertical_fraction
     assert swing_fits(SwingConfig(accel_max_mps2=None), 5.0, 0.01)
+
+
+def test_a_late_swing_too_short_for_the_leg_gets_the_shortest_duration_that_fits():
+    """``liftoff_extends``: a swing of D fits where 0.5 (1 - h / T) >= 0.25 (its vertical-only
+    quarter kept; T <= ``shape_period_s``), h = sqrt(c D / a_max), that is from T = 2 h on. 0.3 m
+    fits a 0.14 s step (from 0.118 s) but not the 96 ms a lift-off 44 ms into it leaves: it gets
+    0.118 s, within the step's longest (5 x 0.05 s leaves it 0.206 s). 0.6 m (from 0.166 s) does
+    not fit even the whole step: it keeps the step's clock, as the 0.1 s steps of 2 m/s do."""
+    from afmpc.swing import PEAK_ACCELERATION, liftoff_duration, shortest_fitting_s, swing_fits
+
+    ext = SwingConfig(liftoff_extends=True)
+    t0, a_max = 3.078, ext.accel_max_mps2
+    t_fit = 2.0 * np.sqrt(PEAK_ACCELERATION[True] * 0.3 / a_max)
+    assert 0.096 < t_fit < 0.14
+    got = liftoff_duration(ext, 0.3, t0, t0 + 0.044, t0 + 0.14, longest_s=0.206)
+    assert got == pytest.approx(t_fit, abs=1e-4) and got >= t_fit  # the bisection ends where it fits
+    assert swing_fits(ext, 0.3, got) and not swing_fits(ext, 0.3, got - 2e-4)
+    assert liftoff_duration(ext, 0.3, t0, t0 + 0.044, t0 + 0.14, longest_s=0.11) is None  # none fits
+    assert liftoff_duration(ext, 0.3, t0, t0 + 0.044, t0 + 0.14) is None  # no longest given
+    off = SwingConfig(liftoff_extends=False)
+    assert liftoff_duration(off, 0.3, t0, t0 + 0.044, t0 + 0.14, longest_s=0.206) is None
+    assert liftoff_duration(ext, 0.6, t0, t0 + 0.044, t0 + 0.14, longest_s=0.206) is None
+    # where the rest of the step fits, it is the swing's duration, as without the option
+    assert liftoff_duration(ext, 0.19, t0, t0 + 0.044, t0 + 0.14, longest_s=0.206) == pytest.approx(0.096)
+    # a lift-off after the step's scheduled end still gets a whole swing
+    t_019 = 2.0 * np.sqrt(PEAK_ACCELERATION[True] * 0.19 / a_max)
+    late = liftoff_duration(ext, 0.19, t0, t0 + 0.15, t0 + 0.14, longest_s=0.1)
+    assert late == pytest.approx(t_019, abs=1e-4)
+    assert shortest_fitting_s(ext, 0.19, 0.0, 0.05) is None
 
 
 @pytest.mark.parametrize("quintic", [True, False], ids=["smootherstep", "smoothstep"])

@@ -305,6 +305,7 @@ def step_problem(
     elapsed_s: float,
     planned_s: float,
     plan_dcm: tuple[np.ndarray, float] | None = None,
+    t_min_s: float = 0.0,
 ) -> StepProblem:
     """The step QP's data in single support, ``elapsed_s`` into a step of ``n_samples`` lasting
     ``duration_s`` now and ``planned_s`` as planned: the pendulum (omega, the centre of pressure c
@@ -312,12 +313,14 @@ def step_problem(
     ``lateral_offset`` "plan"), the body's (y, v_y), and with ``touchdown_target`` "phase"
     ``plan_dcm``: the plan's DCM now (2,) and its plan time to the touchdown [s]
     (:meth:`afmpc.reference.Reference.plan_dcm`; after the step was resized or held it differs
-    from ``planned_s - elapsed_s``)."""
+    from ``planned_s - elapsed_s``); ``t_min_s``: the least remaining duration its swing needs
+    (a late lift-off's, :attr:`afmpc.swing_config.SwingConfig.liftoff_extends`) [s]."""
     side = 1.0 if plan.width_m >= 0.0 else -1.0  # the landing foot's side of the stance foot
     b_y = b_plan[1]
     if cfg.lateral_offset == "lip":  # the periodic LIP gait's: xi lands w / (1 + sigma) inside
         b_y = -side * abs(plan.width_m) / (1.0 + np.exp(omega * plan.next_duration_s))
     t_lo = max(1.0 - elapsed_s / duration_s, 0.0) * n_samples * DT_MIN_S  # the rest at the fastest
+    t_lo = max(t_lo, min(t_min_s, n_samples * DT_MAX_S - elapsed_s))
     t_hi = max(n_samples * DT_MAX_S - elapsed_s, t_lo)
     t_plan = planned_s - elapsed_s
     reach = plan.foothold[:2] + np.array([b_plan[0], b_y]) - c

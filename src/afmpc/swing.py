@@ -91,17 +91,42 @@ def _shape_scale(config: SwingConfig, duration_s: float) -> float:
 
 
 def liftoff_duration(
-    config: SwingConfig, distance_m: float, t_start_s: float, t_lift_s: float, t_end_s: float
+    config: SwingConfig,
+    distance_m: float,
+    t_start_s: float,
+    t_lift_s: float,
+    t_end_s: float,
+    longest_s: float | None = None,
 ) -> float | None:
     """The duration [s] of a swing timed from its lift-off at ``t_lift_s`` to its step's end (the
     step spans ``t_start_s``-``t_end_s``); None: by the step (the option off, a lift-off within the
-    step-timed swing's vertical-only share, no time left, or too short, :func:`swing_fits`)."""
+    step-timed swing's vertical-only share, no time left, or too short, :func:`swing_fits`). With
+    ``config.liftoff_extends`` and ``longest_s`` (the longest the swing may last from its lift-off), a
+    swing that would have fitted its whole step but is too short to fit from its lift-off gets the
+    shortest duration that fits instead (None if none up to ``longest_s`` does): the step is to be
+    lengthened to it. (A swing that does not fit even its whole step, as the 0.1 s steps of
+    1.5-2.0 m/s, keeps its step's clock.)"""
     step_s, duration = t_end_s - t_start_s, t_end_s - t_lift_s
-    if not config.from_liftoff or duration <= 0.0 or step_s <= 0.0:
+    if not config.from_liftoff or step_s <= 0.0:
         return None
     if (t_lift_s - t_start_s) / step_s <= swing_shape(config, distance_m, step_s)[0]:
         return None
-    return duration if swing_fits(config, distance_m, duration) else None
+    if duration > 0.0 and swing_fits(config, distance_m, duration):
+        return duration
+    if config.liftoff_extends and longest_s is not None and swing_fits(config, distance_m, step_s):
+        return shortest_fitting_s(config, distance_m, max(duration, 0.0), longest_s)
+    return None
+
+
+def shortest_fitting_s(config: SwingConfig, distance_m: float, lo_s: float, hi_s: float) -> float | None:
+    """The shortest duration in [lo_s, hi_s] [s] in which a swing over ``distance_m`` fits
+    (:func:`swing_fits`, monotone in the duration), to 0.1 ms; None if it does not fit in hi_s."""
+    if hi_s <= 0.0 or not swing_fits(config, distance_m, hi_s):
+        return None
+    while hi_s - lo_s > 1e-4:  # bisection: a few dozen cheap tests, once per swing
+        mid = 0.5 * (lo_s + hi_s)
+        lo_s, hi_s = (lo_s, mid) if swing_fits(config, distance_m, mid) else (mid, hi_s)
+    return hi_s
 
 
 def swing_fits(config: SwingConfig, distance_m: float, duration_s: float) -> bool:

@@ -86,6 +86,10 @@ class SwingConfig:
             ran on box-geom stones, through which MuJoCo let a foot landing at 2.5 m/s or more sink
             (``afmpc.scene``): on the mesh stones since 7b7267b, kd_foot 1.0 crossed 155 instead of
             174 of 200 at 2.0 m/s (seeds 11000-11199; 65 on the boxes), landing at 0.044 rad.
+        kp_foot_rise, kd_foot_rise: the foot orientation's stiffness and damping while the foot
+            rises (swing phase below ``rise_end``; None: ``kp_foot``, ``kd_foot``), so that a foot
+            lifting off is kept level while its leg swings forward: a soft foot turns toe-up
+            within 20-40 ms of lift-off and its heel drags over the stone it leaves.
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
@@ -190,6 +194,23 @@ class SwingConfig:
             2.0 m/s 55 / 60 / 60 / 52 -> 58 / 60 / 60 / 52, 10400-10459 60 / 60 / 59 / 51 (no run
             changed outcome), 10200-10259 at 0.5 m/s 54 -> 56. Without the vertical-only test:
             10500 60/60/58/50, 10400 59/59/58/54, 10200 54; unbounded as well: 10400 59/60/59/46.
+        liftoff_extends: with ``from_liftoff``, a swing that fits its whole step but whose late
+            lift-off left too little of it to fit the leg's acceleration lengthens its step to
+            the shortest swing that fits (within the step's longest, n DT_MAX_S; the step QP then
+            keeps it, ``StepProblem`` t_min_s), instead of falling back to the step-timed
+            reference, which at that phase is already at its apex and far along. Seed 11428 at
+            0.5 m/s: a foot held down until the other foot, late on a stone 5 cm below its
+            nominal top, landed at phase 0.39 of a 0.14 s step had 87 ms left for 0.22 m (it
+            needs 0.10 s); its target was at once at the apex, 19 cm above it, moving forward at
+            5 m/s, and its toe struck the next (8.6 cm higher) stone's rear face 20 ms later.
+            Swings that do not fit even their whole step (the 0.1 s steps of 1.5-2.0 m/s) keep
+            their step's clock: lengthening those late ones to fit (by 60-70 %) crossed 151 and
+            63 instead of 200 and 174 of 200 at 1.5 and 2.0 m/s. Decision seeds (optimized,
+            platforms 0.6-1.6 m; off -> on): 11000-11199 at 0.5 / 1.0 / 1.5 / 2.0 m/s 196 / 198
+            / 200 / 174 -> 198 / 198 / 198 / 173 (won 2, 0, 0, 0; lost 0, 0, 2, 1); 11200-11399
+            at 0.5 m/s 192 -> 198 (won 6, lost 0; McNemar p = 0.03), at 2.0 m/s 186 -> 186
+            (unchanged). The seeds 11400-11599 at 0.5 m/s showed the mechanism (7 of their 9
+            failures were such toe strikes) and decided nothing.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
@@ -208,6 +229,8 @@ class SwingConfig:
     damping_ratio: float | None = None
     kp_foot: tuple[float, float, float] = (0.0, 8.0, 30.0)
     kd_foot: tuple[float, float, float] = (0.0, 0.3, 1.0)
+    kp_foot_rise: tuple[float, float, float] | None = None
+    kd_foot_rise: tuple[float, float, float] | None = None
     feedback_gain_s: float = 0.1
     descend_mps: float = 1.0
     rise_end: float = 0.4
@@ -226,12 +249,24 @@ class SwingConfig:
     touchdown_band_m: float = 0.05
     touchdown_band_share: float = 0.5
     from_liftoff: bool = True
+    liftoff_extends: bool = True
 
     @cached_property
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(kp, kd, kp_foot, kd_foot) as read-only arrays, made once (a frozen config keeps them):
         eq. 16 and the foot's orientation PD read them every tick for each swinging foot."""
         out = tuple(np.array(g, float) for g in (self.kp, self.kd, self.kp_foot, self.kd_foot))
+        for a in out:
+            a.flags.writeable = False
+        return out
+
+    @cached_property
+    def rise_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """(kp_foot, kd_foot) while the foot rises: ``kp_foot_rise`` and ``kd_foot_rise`` where
+        set, read-only arrays made once."""
+        kp = self.kp_foot if self.kp_foot_rise is None else self.kp_foot_rise
+        kd = self.kd_foot if self.kd_foot_rise is None else self.kd_foot_rise
+        out = (np.array(kp, float), np.array(kd, float))
         for a in out:
             a.flags.writeable = False
         return out
