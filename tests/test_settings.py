@@ -41,7 +41,6 @@ def test_values_are_read_by_the_kind_of_the_field() -> None:
         ("swing.hip_yaw_torque_max_nm", "none"),  # float | None
         ("mpc.srb.inertia_body", "1,0,0,0,2,0,0,0,3"),  # an array keeps its shape
         ("touchdown_phase", "0.3"),  # a field of the controller itself
-        ("swing.kp_foot_rise", "0,30,30"),  # tuple[float, float, float] | None, None by default
     ])
     assert c.swing.kd_foot == (0.0, 1.0, 1.0) and isinstance(c.swing.kd_foot, tuple)
     assert c.mpc.horizon == 12 and isinstance(c.mpc.horizon, int)
@@ -49,7 +48,6 @@ def test_values_are_read_by_the_kind_of_the_field() -> None:
     assert c.swing.hip_yaw_torque_max_nm is None
     np.testing.assert_array_equal(c.mpc.srb.inertia_body, np.diag([1.0, 2.0, 3.0]))
     assert c.touchdown_phase == 0.3
-    assert c.swing.kp_foot_rise == (0.0, 30.0, 30.0) and base.swing.kp_foot_rise is None
     # a copy: the defaults are untouched, and everything not set is the default
     assert config_digest(base) == config_digest(ControllerConfig()) and base.swing == SwingConfig()
     assert c.wbc == base.wbc and c.swing.kp == base.swing.kp
@@ -61,7 +59,6 @@ def test_values_are_read_by_the_kind_of_the_field() -> None:
     (("swing", "1"), "'swing' is a group of settings; set one of its fields, e.g. swing.apex_m"),
     (("swing.apex_m.x", "1"), "'apex_m' is a value, not a group"),
     (("swing.kd_foot", "1,2"), "expected 3 comma-separated values, got 2"),
-    (("swing.kd_foot_rise", "1,2"), "expected 3 comma-separated values, got 2"),
     (("mpc.horizon", "1.5"), "expected an integer, got '1.5'"),
     (("swing.apex_m", "inf"), "expected a finite number"),
     (("mpc.horizon", "none"), "it cannot be none"),

@@ -341,11 +341,6 @@ def test_swing_gains_are_the_config_tuples() -> None:
     assert kp.tolist() == [1.0, 2.0, 3.0] and kd.tolist() == list(cfg.kd)
     assert kp_foot.tolist() == list(cfg.kp_foot) and kd_foot.tolist() == [0.5, 0.25, 0.125]
     assert cfg.gains is cfg.gains and not kp.flags.writeable  # made once, shared read-only
-    # while the foot rises: the foot's own gains unless set
-    assert [g.tolist() for g in cfg.rise_gains] == [kp_foot.tolist(), kd_foot.tolist()]
-    rise = SwingConfig(kd_foot=(0.5, 0.25, 0.125), kp_foot_rise=(0.0, 30.0, 30.0))
-    assert [g.tolist() for g in rise.rise_gains] == [[0.0, 30.0, 30.0], [0.5, 0.25, 0.125]]
-    assert rise.rise_gains is rise.rise_gains and not rise.rise_gains[1].flags.writeable
 
 
 def test_a_swing_is_timed_from_its_liftoff_where_it_fits_the_leg():

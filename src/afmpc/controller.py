@@ -60,7 +60,6 @@ class LocomotionController:
         self._foot_extent = FootExtent(limits.toe_m + sw.clear_x_m, limits.heel_m + sw.clear_x_m)
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
-        self._rising: dict[int, bool] = {}  # per swinging foot: in its rise this tick
         self._swing_end: dict[int, float] = {}  # earliest end [s] of a step lengthened for its swing
         self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
         self._step_solver = QpSolver(step_events.STEP_QP_SETTINGS)
@@ -335,7 +334,6 @@ class LocomotionController:
                 self._landing[land] = p1
             T = phase.step.duration_s
             if late:
-                self._rising[foot] = False
                 p_des = p1.copy()
                 p_des[2] -= cfg.swing.descend_mps * phase.phase * T
                 out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
@@ -370,7 +368,6 @@ class LocomotionController:
                     T = t_end - t_lift
                     s = min((state.t - t_lift) / T, 1.0)
                 apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
-                self._rising[foot] = s < rise_end
                 out[foot] = swing_trajectory(
                     p0, p1, T, s, apex, vf,
                     rise_end, descend_start, sw.quintic, clear_z, sw.liftoff_back_m,
@@ -453,7 +450,6 @@ class LocomotionController:
         swing_target = p_feet.copy()
         R_heading = rot_z(target.rpy[2]) if swing else None
         _, _, kp_foot, kd_foot = cfg.swing.gains
-        kp_rise, kd_rise = cfg.swing.rise_gains
         for foot, (p_des, v_des, _) in swing.items():
             joints = slice(N_LEG * foot, N_LEG * (foot + 1))
             cols = slice(6 + N_LEG * foot, 6 + N_LEG * (foot + 1))
@@ -467,10 +463,7 @@ class LocomotionController:
             # trunk's momentary yaw, which wobbles with every swing): PD on its pitch and yaw.
             R_foot = foot_rotations[foot]
             e = pin.log3(R_heading @ R_foot.T)
-            if self._rising[foot]:
-                moment = kp_rise * e - kd_rise * (J[foot, 3:] @ v)
-            else:
-                moment = kp_foot * e - kd_foot * (J[foot, 3:] @ v)
+            moment = kp_foot * e - kd_foot * (J[foot, 3:] @ v)
             tau_sw = J[foot, :3, cols].T @ F + J[foot, 3:, cols].T @ moment  # eq. 15
             if cfg.swing_bias_compensation:
                 tau_sw += swing_ff[joints]

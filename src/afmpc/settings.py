@@ -200,7 +200,7 @@ def _suggest(name: str, fields: dict) -> str:
     return f" (the fields: {', '.join(fields)})" if fields else ""
 
 
-def _hint(cls: type, name: str) -> tuple[bool, Any]:
+def _hint(cls: type, name: str) -> tuple[bool, type | None]:
     """(whether the dataclass field admits None, its one non-None type if it names one)."""
     try:
         hint = typing.get_type_hints(cls)[name]
@@ -212,7 +212,7 @@ def _hint(cls: type, name: str) -> tuple[bool, Any]:
     return hint is type(None), hint if isinstance(hint, type) else None
 
 
-def _parse(text: str, current: Any, hint: tuple[bool, Any], full: str) -> Any:
+def _parse(text: str, current: Any, hint: tuple[bool, type | None], full: str) -> Any:
     """``text`` as a value of the kind of ``current`` (or of the field's type when it is None)."""
     allows_none, kind = hint
     if text.lower() == "none":
@@ -224,8 +224,6 @@ def _parse(text: str, current: Any, hint: tuple[bool, Any], full: str) -> Any:
             return _number(text, kind, full)
         if kind is str:
             return text
-        if typing.get_origin(kind) is tuple and all(a is float for a in typing.get_args(kind)):
-            return _sequence(text, (0.0,) * len(typing.get_args(kind)), full)
         raise ConfigError(f"setting '{full}': its default is none and its type cannot be read from text")
     if isinstance(current, bool):
         low = text.lower()

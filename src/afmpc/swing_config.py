@@ -69,6 +69,10 @@ class SwingConfig:
             its stone at 2.0 m/s: seeds 9440-9454, 1.5 m/s 15/15 as before, 2.0 m/s 12 -> 13 of
             15, within the spread: not kept. Stiff (30, kd 1) again with the touchdown band
             (2026-12-22, seeds 9570-9599): 2.0 m/s 27 -> 16 of 30, again calves on stones.
+            Stiff (30, kd 1) only in the rise once more on the mesh stones, against the heel
+            that drags over the stone it leaves when a soft foot turns toe-up within 20-40 ms
+            of lift-off (seed 11009 at 1.5 m/s; 2026-12-24, seeds 11000-11199, 0.5 / 1.0 / 1.5 /
+            2.0 m/s): 196 / 198 / 200 / 174 -> 193 / 199 / 198 / 164 (2.0 m/s won 10, lost 20).
         kd_foot: damping of the foot orientation (roll, pitch, yaw) [N m s/rad]. At 2.0 m/s the
             soft pitch (0.3) lets the swing foot swing to 1.0-1.5 rad toe-up mid-swing and land
             0.28 rad toe-down (median). Pitch damping 1.0 (``--set swing.kd_foot=0,1,1``; decision
@@ -86,10 +90,6 @@ class SwingConfig:
             ran on box-geom stones, through which MuJoCo let a foot landing at 2.5 m/s or more sink
             (``afmpc.scene``): on the mesh stones since 7b7267b, kd_foot 1.0 crossed 155 instead of
             174 of 200 at 2.0 m/s (seeds 11000-11199; 65 on the boxes), landing at 0.044 rad.
-        kp_foot_rise, kd_foot_rise: the foot orientation's stiffness and damping while the foot
-            rises (swing phase below ``rise_end``; None: ``kp_foot``, ``kd_foot``), so that a foot
-            lifting off is kept level while its leg swings forward: a soft foot turns toe-up
-            within 20-40 ms of lift-off and its heel drags over the stone it leaves.
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
@@ -229,8 +229,6 @@ class SwingConfig:
     damping_ratio: float | None = None
     kp_foot: tuple[float, float, float] = (0.0, 8.0, 30.0)
     kd_foot: tuple[float, float, float] = (0.0, 0.3, 1.0)
-    kp_foot_rise: tuple[float, float, float] | None = None
-    kd_foot_rise: tuple[float, float, float] | None = None
     feedback_gain_s: float = 0.1
     descend_mps: float = 1.0
     rise_end: float = 0.4
@@ -256,17 +254,6 @@ class SwingConfig:
         """(kp, kd, kp_foot, kd_foot) as read-only arrays, made once (a frozen config keeps them):
         eq. 16 and the foot's orientation PD read them every tick for each swinging foot."""
         out = tuple(np.array(g, float) for g in (self.kp, self.kd, self.kp_foot, self.kd_foot))
-        for a in out:
-            a.flags.writeable = False
-        return out
-
-    @cached_property
-    def rise_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """(kp_foot, kd_foot) while the foot rises: ``kp_foot_rise`` and ``kd_foot_rise`` where
-        set, read-only arrays made once."""
-        kp = self.kp_foot if self.kp_foot_rise is None else self.kp_foot_rise
-        kd = self.kd_foot if self.kd_foot_rise is None else self.kd_foot_rise
-        out = (np.array(kp, float), np.array(kd, float))
         for a in out:
             a.flags.writeable = False
         return out
