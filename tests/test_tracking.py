@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from afmpc.contact import DT_MAX_S
 from afmpc.controller import ControllerConfig, LocomotionController, StepQp, StepTiming
 from afmpc.gait import GaitSchedule, Step
+from afmpc.swing_config import SwingConfig
 from afmpc.terrain import generate_course
 from afmpc.tracking import PlanReference, TrackingConfig, plan_schedule
 from afmpc.trajopt import TrajOptOptions, plan_trajectory
@@ -264,3 +266,43 @@ def test_a_liftoff_is_held_by_the_pendulum_test_also_while_the_landing_foot_is_l
     phase = ctl._hold_liftoff(state, schedule.phase_at(t), np.zeros((2, 3)))
     assert (phase.step.swing_foot is None and phase.step.hold) == held
     assert (len(ctl.schedule.steps) == len(schedule.steps) + 1) == held
+
+
+@pytest.mark.parametrize("extends", [True, False], ids=["extends", "off"])
+def test_a_late_liftoff_lengthens_its_step_to_the_swing_it_needs(plan, robot, extends):
+    """``SwingConfig.liftoff_extends``: a foot lifting at 0.6 of its step, with too little of the
+    step left for its 0.32 m swing to fit the leg's acceleration, lengthens the step to the
+    shortest swing that fits (:func:`afmpc.swing.shortest_fitting_s`) and starts that swing from
+    its lift-off point; the step QP then keeps the step that long. Off, the step keeps its
+    duration and the foot's target is the step-timed reference's, already far along."""
+    from dataclasses import replace
+
+    from afmpc.swing import shortest_fitting_s, swing_fits
+
+    sw = replace(SwingConfig(), liftoff_extends=extends)
+    ctl = LocomotionController(robot, plan_schedule(plan), PlanReference(plan), ControllerConfig(swing=sw))
+    dist = 0.30 + sw.liftoff_back_m
+    t_fit = shortest_fitting_s(sw, dist, 0.0, 1.0)
+    j = next(i for i, s in enumerate(ctl.schedule.steps)
+             if i > 0 and s.swing_foot is not None and swing_fits(sw, dist, s.duration_s)
+             and 0.6 * s.duration_s + t_fit <= s.n_samples * DT_MAX_S)
+    step, start = ctl.schedule.steps[j], ctl.schedule.step_t[j]
+    foot = int(step.swing_foot)
+    t_lift = start + 0.6 * step.duration_s
+    assert not swing_fits(sw, dist, step.duration_s - (t_lift - start))
+    p1 = ctl._foothold(j, foot, _body_state(t_lift, plan.interpolate(t_lift)[0]))
+    p_feet = np.zeros((2, 3))
+    p_feet[foot] = p1 - np.array([0.30, 0.0, 0.0])
+    phase = ctl.schedule.phase_at(t_lift)
+    scheduled = np.array(phase.step.contact)
+    state = _body_state(t_lift, plan.interpolate(t_lift)[0])
+    p_des = ctl._swing_references(state, phase, scheduled, scheduled.copy(), p_feet)[foot][0]
+    lengthened = ctl.schedule.steps[j].duration_s
+    if extends:
+        own = lengthened - (t_lift - start)  # the swing's duration from its lift-off
+        assert own == pytest.approx(t_fit, abs=1e-4) and swing_fits(sw, dist, own)
+        np.testing.assert_allclose(p_des, p_feet[foot], atol=1e-9)  # the swing begins where the foot is
+        assert ctl._swing_end[j] == pytest.approx(t_lift + own, abs=1e-12)  # the step QP's t_min_s
+    else:
+        assert lengthened == step.duration_s
+        assert p_des[2] - p_feet[foot, 2] > 0.5 * sw.apex_m  # the step-timed swing: far up already

@@ -145,7 +145,13 @@ class ContactLimits:
             foot, and the WBC asked more than 0.02 F_z in 20-48 % of the stance ticks (stance feet
             turned a median 0.02-0.05 rad, at most 0.2-0.4 rad, per contact). Limiting the MPC and the
             WBC to 0.02 F_z (arm 0.04) crossed 27 instead of 30 of 45 courses (seeds 9320-9334 at
-            0.5/1.0/2.0 m/s: 1 vs 5, 13 vs 14, 13 vs 11): not kept.
+            0.5/1.0/2.0 m/s: 1 vs 5, 13 vs 14, 13 vs 11): not kept. Again on the mesh stones at
+            2.0 m/s (2026-12-24, ``--set limits.yaw_moment_arm_m=0.0286``, 0.02 F_z, the
+            planner's limit as well): decision seeds 11000-11199 173 -> 150, 11200-11399 186 ->
+            161 of 200 (won 18, lost 66). There the falls sideways follow trunk yaw excursions
+            (|yaw| > 0.5 rad 0.4-0.8 s before the fall in all 5 inspected, the MPC asking up to
+            21 N m of the stance foot while the WBC gets 4-9 N m through it); the tighter limit
+            won 5 of those and lost others by landings off a stone top.
         cop_margin: fraction of the toe and heel lengths the centre of pressure may use on a
             platform or flat ground; 1 allows it at the very edge, where any disturbance tips the
             foot.
