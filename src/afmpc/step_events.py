@@ -197,6 +197,12 @@ class StepQp:
     0.98/1.39/1.72 -> 0.96/1.42/1.71 m/s; not kept (now ``touchdown_target`` "phase", measured
     again there at four speeds). The plan's sideways DCM offset instead of the LIP
     gait's ("plan") crossed 0/10, 8/10, 10/10 on 9200-9209 (lip: 4/10, 10/10, 8/10).
+    Over the stones the robot runs 12 % faster than its plan at 0.5 m/s and 8 % slower at 2.0 m/s
+    (seeds 11400-11407): this QP ends the single supports early at 0.5 m/s and lengthens the
+    run-up's at 2.0 m/s. Neither a term pulling each touchdown to the plan's clock
+    (((T - T_clock) / 0.02 s)^2, the double supports before it counted) nor the pendulum pivoting
+    at the last MPC solution's centre of pressure over the rest of the step moved those speeds
+    (2026-12-24; BENCHMARKS.md, "twelfth session"): removed.
 
     Attributes:
         enabled: replace the rules (``StepTiming``'s clips and freeze, the tracker's foothold
