@@ -142,12 +142,15 @@ def test_a_swing_timed_from_its_liftoff_starts_where_its_foot_is(tmp_path) -> No
     timed by the step, such a swing's first target is centimetres up and ahead (the test can
     fail); with ``swing.from_liftoff`` (the default) fewer swings start away from their foot
     (those lifting within their vertical-only share, or whose shorter swing would not fit the
-    leg's acceleration, still follow the step)."""
+    leg's acceleration, still follow the step). Both without ``swing.landing_gate``, which lifts a
+    swing's target at once to the highest top its landing stone may have while its toe is
+    behind that stone."""
     course = tmp_path / "course.json"
     terrain = ["terrain", "--seed", "10236", "--stones", "8", "--platform", "1.4139", "-o", str(course)]
     assert main(terrain) == 0
     jumps = []
-    for settings in (["--set", "swing.from_liftoff=false"], []):
+    no_gate = ["--set", "swing.landing_gate=false"]
+    for settings in ([*no_gate, "--set", "swing.from_liftoff=false"], no_gate):
         out = tmp_path / f"walk{len(settings)}"
         walk = ["walk", "--terrain", str(course), "--speed", "0.5", "--duration", "4", "-o", str(out)]
         main([*walk, *settings])

@@ -175,8 +175,10 @@ def test_a_late_foot_keeps_its_target_and_descends_at_the_set_speed(plan, robot)
     schedule = plan_schedule(plan)
     gait = schedule
     # the rules' foothold correction (with the step QP the plan's foothold only moves by the QP's
-    # offset, sized at the samples of its step)
-    ctl = LocomotionController(robot, schedule, ref, ControllerConfig(step_qp=StepQp(enabled=False)))
+    # offset, sized at the samples of its step); the feet at the origin, far behind the stone,
+    # would have the landing gate hold the target up (test_swing tests that)
+    config = ControllerConfig(step_qp=StepQp(enabled=False), swing=SwingConfig(landing_gate=False))
+    ctl = LocomotionController(robot, schedule, ref, config)
     j = next(l for l in range(len(ref._on_stone)) if ref._on_stone[l])  # lands on a stepping stone
     foot = int(schedule.steps[j].swing_foot)
     t_end = schedule.step_end(j)

@@ -20,7 +20,14 @@ from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
 from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
-from afmpc.swing import liftoff_duration, swing_force, swing_shape, swing_trajectory, touchdown_band_s
+from afmpc.swing import (
+    gate_landing,
+    liftoff_duration,
+    swing_force,
+    swing_shape,
+    swing_trajectory,
+    touchdown_band_s,
+)
 from afmpc.types import CONTROLLERS, ControlInfo, RobotState
 from afmpc.wbc import Wbc
 
@@ -59,6 +66,7 @@ class LocomotionController:
         limits = self.config.mpc.limits
         self._foot_extent = FootExtent(limits.toe_m + sw.clear_x_m, limits.heel_m + sw.clear_x_m)
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
+        self._gate_map = reference.nominal_terrain() if sw.landing_gate else None
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self._swing_end: dict[int, float] = {}  # earliest end [s] of a step lengthened for its swing
         self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
@@ -307,6 +315,7 @@ class LocomotionController:
     ) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Desired position, velocity and acceleration (3,) of each swinging foot now."""
         cfg = self.config
+        sw, toe_m = cfg.swing, cfg.mpc.limits.toe_m
         out = {}
         for foot in range(2):
             key = (phase.step_index, foot)
@@ -335,10 +344,9 @@ class LocomotionController:
             T = phase.step.duration_s
             if late:
                 p_des = p1.copy()
-                p_des[2] -= cfg.swing.descend_mps * phase.phase * T
-                out[foot] = (p_des, np.array([0.0, 0.0, -cfg.swing.descend_mps]), np.zeros(3))
+                p_des[2] -= sw.descend_mps * phase.phase * T
+                out[foot] = (p_des, np.array([0.0, 0.0, -sw.descend_mps]), np.zeros(3))
             else:
-                sw = cfg.swing
                 t_end = phase.t_step_start_s + T
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
@@ -347,9 +355,8 @@ class LocomotionController:
                     own = liftoff_duration(sw, dist, phase.t_step_start_s, t_lift, t_end, longest)
                     if own is not None and t_lift + own > t_end + 1e-9:
                         # too little of the step left to fit the swing: the step lasts until it can
-                        self._resize(state, phase, t_lift + own - phase.t_step_start_s)
-                        self._swing_end[phase.step_index] = t_lift + own
-                        t_end = t_lift + own
+                        t_end = self._swing_end[phase.step_index] = t_lift + own
+                        self._resize(state, phase, t_end - phase.t_step_start_s)
                     T = T if own is None else own
                     vf, rise_end, descend_start = swing_shape(sw, dist, T)
                     top = None
@@ -369,10 +376,11 @@ class LocomotionController:
                     s = min((state.t - t_lift) / T, 1.0)
                 apex, clear_z = (sw.apex_m, sw.clear_z_m) if top is None else (0.0, top)
                 out[foot] = swing_trajectory(
-                    p0, p1, T, s, apex, vf,
-                    rise_end, descend_start, sw.quintic, clear_z, sw.liftoff_back_m,
-                    sw.touchdown_band_m, touchdown_band_s(sw, T, descend_start),
+                    p0, p1, T, s, apex, vf, rise_end, descend_start, sw.quintic, clear_z,
+                    sw.liftoff_back_m, sw.touchdown_band_m, touchdown_band_s(sw, T, descend_start),
                 )
+            if self._gate_map is not None:  # a late foot as well
+                out[foot] = gate_landing(out[foot], p1, p_feet[foot], self._gate_map, sw, toe_m)
         return out
 
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:

@@ -21,6 +21,7 @@ import numpy as np
 
 from afmpc.errors import ConfigError
 from afmpc.swing_config import SwingConfig  # also imported from here, beside the functions it sets
+from afmpc.terrain import Terrain
 
 
 def foothold(
@@ -295,3 +296,32 @@ def swing_force(
             raise ConfigError("swing damping_ratio needs the sole's apparent mass")
         kd = 2.0 * config.damping_ratio * np.sqrt(kp * apparent_mass_kg)
     return kp * (p_des - p) + kd * (v_des - v)
+
+
+#: Height a gated landing keeps above the highest top its stone may have [m] (the capsule sole).
+LANDING_GATE_MARGIN_M = 0.01
+
+
+def gate_landing(
+    ref: tuple[np.ndarray, np.ndarray, np.ndarray],
+    p1: np.ndarray,
+    p_foot: np.ndarray,
+    nominal: Terrain,
+    config: SwingConfig,
+    toe_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A swing's reference (position, velocity, acceleration) held at the highest top its landing
+    stone (the one of ``nominal`` under the target ``p1``) may have, while the toe of the foot at
+    ``p_foot`` (``toe_m`` ahead of its centre) is not yet ``config.clear_x_m`` past the stone's
+    nominal rear edge (:attr:`SwingConfig.landing_gate`); the reference itself otherwise."""
+    i = nominal.stone_under(float(p1[0]), float(p1[1]))
+    if i is None:
+        return ref
+    stone = nominal.stones[i]
+    stepping = 0 < i < len(nominal.stones) - 1  # a platform's top is known; a stone's may be higher
+    floor = stone.top + (config.touchdown_band_m if stepping else 0.0) + LANDING_GATE_MARGIN_M
+    if float(p_foot[0]) + toe_m >= stone.x_min + config.clear_x_m or ref[0][2] >= floor:
+        return ref
+    p, v, a = ref[0].copy(), ref[1].copy(), ref[2].copy()
+    p[2], v[2], a[2] = floor, max(float(v[2]), 0.0), 0.0
+    return p, v, a
