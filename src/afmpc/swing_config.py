@@ -90,6 +90,9 @@ class SwingConfig:
             ran on box-geom stones, through which MuJoCo let a foot landing at 2.5 m/s or more sink
             (``afmpc.scene``): on the mesh stones since 7b7267b, kd_foot 1.0 crossed 155 instead of
             174 of 200 at 2.0 m/s (seeds 11000-11199; 65 on the boxes), landing at 0.044 rad.
+            Pitch damping 0.6 (2026-12-24, 2.0 m/s, landing at 0.09 rad): 360 -> 343 of 400
+            (seeds 11000-11399); with ``landing_gate`` on, 374 -> 354 (won 12, lost 32; tilts
+            4 -> 14).
         feedback_gain_s: velocity feedback of the foothold policy [s] (robot.md: 0.03), used by the
             fixed/manual modes' velocity reference (it was not passed before, so 0.03 applied). With
             the feet now landing on their targets instead of ~3 cm ahead (which braked the robot),
