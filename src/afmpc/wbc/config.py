@@ -57,7 +57,9 @@ class WbcConfig:
             -> 174 of 200 (p = 0.003). But much of that slide was MuJoCo's capsule-box collider
             losing the foot in the corner (``afmpc.scene``). On the mesh stones, 0 -> 2500 gives
             196 / 198 / 200 / 174 -> 195 / 199 / 200 / 174 at 0.5 / 1.0 / 1.5 / 2.0 m/s, and costs 5
-            us a tick, so it is off (0) by default. See BENCHMARKS.md (eleventh session).
+            us a tick, so it is off (0) by default. See BENCHMARKS.md (eleventh session). With
+            the landing gate (twelfth session) at 2.0 m/s: 185 / 189 -> 185 / 186 of 200 on seeds
+            11000-11199 / 11200-11399.
         foot_pitch_free_rad: the stance foot's pitch left free (damped only) [rad]: the steepest
             stone top the controller expects.
     """
