@@ -433,7 +433,7 @@ def test_a_gated_landing_waits_above_the_highest_top_until_the_toe_is_over_the_s
     """``landing_gate``: the reference is held at nominal top + touchdown band + 1 cm (a stepping
     stone's top may be that high) while the toe is not ``clear_x_m`` past the nominal rear edge;
     on a platform (known top) at top + 1 cm; past the edge, or above that height, it is unchanged."""
-    from afmpc.swing import LANDING_GATE_MARGIN_M, gate_landing
+    from afmpc.swing import LANDING_GATE_MARGIN_M, gate_landing, landing_gate
     from afmpc.terrain import generate_course
 
     nominal = generate_course(3, 4).nominal()
@@ -446,20 +446,21 @@ def test_a_gated_landing_waits_above_the_highest_top_until_the_toe_is_over_the_s
         np.array([0.0, 0.0, -50.0]),
     )
     edge = stone.x_min + cfg.clear_x_m - toe  # the foot centre where the toe clears the rear edge
-    p, v, a = gate_landing(ref, p1, np.array([edge - 0.01, 0.0, 0.0]), nominal, cfg, toe)
+    gate = landing_gate(p1, nominal, cfg)  # once per swing
+    p, v, a = gate_landing(ref, gate, edge - 0.01 + toe)
     floor = stone.top + cfg.touchdown_band_m + LANDING_GATE_MARGIN_M
     assert p[2] == pytest.approx(floor) and v[2] == 0.0 and a[2] == 0.0
     np.testing.assert_array_equal(p[:2], ref[0][:2])
     np.testing.assert_array_equal(v[:2], ref[1][:2])
     assert ref[0][2] == pytest.approx(stone.top + 0.01)  # the reference itself is not changed
     for foot_x, r in ((edge + 1e-6, ref), (edge - 0.01, (ref[0] + [0, 0, 0.1], ref[1], ref[2]))):
-        out = gate_landing(r, p1, np.array([foot_x, 0.0, 0.0]), nominal, cfg, toe)
+        out = gate_landing(r, gate, foot_x + toe)
         # past the edge, or above the floor: unchanged
         assert all(o is q for o, q in zip(out, r, strict=True))
     goal = nominal.goal
     on_goal = np.array([goal.x, 0.0, goal.top])
     low = (np.array([goal.x_min - 0.2, 0.0, goal.top - 0.02]), np.zeros(3), np.zeros(3))
-    p, _, _ = gate_landing(low, on_goal, np.array([goal.x_min - 0.2, 0.0, 0.0]), nominal, cfg, toe)
+    p, _, _ = gate_landing(low, landing_gate(on_goal, nominal, cfg), goal.x_min - 0.2 + toe)
     assert p[2] == pytest.approx(goal.top + LANDING_GATE_MARGIN_M)
-    over_gap = gate_landing(ref, np.array([stone.x_max + 0.05, 0.0, 0.0]), p1, nominal, cfg, toe)
-    assert over_gap is ref  # no stone under the target: nothing to wait for
+    over_gap = landing_gate(np.array([stone.x_max + 0.05, 0.0, 0.0]), nominal, cfg)
+    assert over_gap is None and gate_landing(ref, over_gap, stone.x - 1.0) is ref  # nothing to wait for

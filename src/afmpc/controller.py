@@ -14,7 +14,7 @@ from afmpc import step_events
 from afmpc.clearance import FootExtent, clearance_shape, nominal_obstacles
 from afmpc.controller_config import ControllerConfig
 from afmpc.dynamics import GRAVITY_MPS2, foot_input_index
-from afmpc.gait import DT_MAX_S, GaitSchedule, Step
+from afmpc.gait import GaitSchedule, Step
 from afmpc.model import LEG_JOINTS, N_LEG, RobotModel, apparent_mass, rot_z
 from afmpc.mpc import Horizon, LegTorqueRows, Mpc, MpcSolution
 from afmpc.qp import QpSolver
@@ -22,6 +22,7 @@ from afmpc.reference import Reference
 from afmpc.step_events import LiftoffHold, StepProblem, StepQp, StepTiming, can_lift_off
 from afmpc.swing import (
     gate_landing,
+    landing_gate,
     liftoff_duration,
     swing_force,
     swing_shape,
@@ -67,6 +68,7 @@ class LocomotionController:
         self._foot_extent = FootExtent(limits.toe_m + sw.clear_x_m, limits.heel_m + sw.clear_x_m)
         self._landing: dict[tuple[int, int], np.ndarray] = {}  # the target a late foot keeps
         self._gate_map = reference.nominal_terrain() if sw.landing_gate else None
+        self._gates: dict[tuple[int, int], tuple[float, float] | None] = {}  # by landing, made once
         self._com_offset0: np.ndarray | None = None  # whole CoM - trunk CoM at the start
         self._swing_end: dict[int, float] = {}  # earliest end [s] of a step lengthened for its swing
         self._step_offset: dict[int, np.ndarray] = {}  # the step QP's foothold offsets (x, y), by plan step
@@ -192,17 +194,11 @@ class LocomotionController:
         plan_dcm = None
         if self.config.step_qp.touchdown_target == "phase":
             plan_dcm = self.reference.plan_dcm(state.t, j, omega, self.schedule)
-        t_end = self._swing_end.get(j)
         return step_events.step_problem(
             self.config.step_qp, plan, omega, c, xi, b_plan, x0[[4, 10]],
             step.n_samples, step.duration_s, elapsed_s, self._planned_duration[j], plan_dcm,
-            0.0 if t_end is None else t_end - state.t,
+            self._swing_end.get(j, state.t) - state.t,  # 0 unless lengthened for its swing
         )
-
-    def _longest_step(self, j: int, lengthen_s: float) -> float:
-        """Step j's planned duration lengthened by ``lengthen_s``, within the dt bounds [s]."""
-        n = self.schedule.steps[j].n_samples
-        return float(min(self._planned_duration[j] + lengthen_s, n * DT_MAX_S))
 
     def _hold_liftoff(self, state: RobotState, phase, p_feet: np.ndarray):
         """At the first sample of a single-support step, keep (or go on keeping) the old stance
@@ -234,7 +230,8 @@ class LocomotionController:
             if pend is None:
                 return phase
             omega, gap, reach = pend
-            t_max = self._longest_step(j, cfg.lengthening * self.config.step_timing.max_lengthen_s)
+            lengthen = cfg.lengthening * self.config.step_timing.max_lengthen_s  # within the dt bounds
+            t_max = float(min(self._planned_duration[j] + lengthen, step.longest_s))
         if can_lift_off(gap, reach, omega, t_max):
             return phase
         self.set_schedule(self.schedule.with_double_support(j - 1 if held else j, step.dt_s))
@@ -350,8 +347,7 @@ class LocomotionController:
                 t_end = phase.t_step_start_s + T
                 if key not in self._swing_vf:  # once per swing: from its first tick's target
                     dist = float(np.linalg.norm(p1[:2] - p0[:2])) + sw.liftoff_back_m
-                    n = phase.step.n_samples
-                    longest = n * DT_MAX_S - (t_lift - phase.t_step_start_s)
+                    longest = phase.step.longest_s - (t_lift - phase.t_step_start_s)
                     own = liftoff_duration(sw, dist, phase.t_step_start_s, t_lift, t_end, longest)
                     if own is not None and t_lift + own > t_end + 1e-9:
                         # too little of the step left to fit the swing: the step lasts until it can
@@ -380,7 +376,9 @@ class LocomotionController:
                     sw.liftoff_back_m, sw.touchdown_band_m, touchdown_band_s(sw, T, descend_start),
                 )
             if self._gate_map is not None:  # a late foot as well
-                out[foot] = gate_landing(out[foot], p1, p_feet[foot], self._gate_map, sw, toe_m)
+                if land not in self._gates:
+                    self._gates[land] = landing_gate(p1, self._gate_map, sw)
+                out[foot] = gate_landing(out[foot], self._gates[land], float(p_feet[foot, 0]) + toe_m)
         return out
 
     def step(self, state: RobotState) -> tuple[np.ndarray, ControlInfo]:

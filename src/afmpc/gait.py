@@ -45,6 +45,11 @@ class Step:
         return self.dt_s * self.n_samples
 
     @property
+    def longest_s(self) -> float:
+        """The longest this phase may last: its samples at the MPC's longest sampling time [s]."""
+        return self.n_samples * DT_MAX_S
+
+    @property
     def swing_foot(self) -> int | None:
         """Index of the swinging foot, None in double stance."""
         if all(self.contact):

@@ -302,26 +302,29 @@ def swing_force(
 LANDING_GATE_MARGIN_M = 0.01
 
 
-def gate_landing(
-    ref: tuple[np.ndarray, np.ndarray, np.ndarray],
-    p1: np.ndarray,
-    p_foot: np.ndarray,
-    nominal: Terrain,
-    config: SwingConfig,
-    toe_m: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A swing's reference (position, velocity, acceleration) held at the highest top its landing
-    stone (the one of ``nominal`` under the target ``p1``) may have, while the toe of the foot at
-    ``p_foot`` (``toe_m`` ahead of its centre) is not yet ``config.clear_x_m`` past the stone's
-    nominal rear edge (:attr:`SwingConfig.landing_gate`); the reference itself otherwise."""
+def landing_gate(p1: np.ndarray, nominal: Terrain, config: SwingConfig) -> tuple[float, float] | None:
+    """The gate of a swing landing at ``p1`` (:attr:`SwingConfig.landing_gate`): (x the toe must
+    pass, the height the reference keeps until then) [m], from the stone of ``nominal`` under
+    ``p1``: its nominal rear edge + ``clear_x_m``, and the highest top it may have + 1 cm (a
+    platform's top is known; a stepping stone's may be ``touchdown_band_m`` higher). None: no
+    stone under ``p1``. Once per swing: the foothold moves only within its stone."""
     i = nominal.stone_under(float(p1[0]), float(p1[1]))
     if i is None:
-        return ref
+        return None
     stone = nominal.stones[i]
-    stepping = 0 < i < len(nominal.stones) - 1  # a platform's top is known; a stone's may be higher
+    stepping = 0 < i < len(nominal.stones) - 1
     floor = stone.top + (config.touchdown_band_m if stepping else 0.0) + LANDING_GATE_MARGIN_M
-    if float(p_foot[0]) + toe_m >= stone.x_min + config.clear_x_m or ref[0][2] >= floor:
+    return stone.x_min + config.clear_x_m, floor
+
+
+def gate_landing(
+    ref: tuple[np.ndarray, np.ndarray, np.ndarray], gate: tuple[float, float] | None, toe_x_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A swing's reference (position, velocity, acceleration) held at the gate's height while the
+    foot's toe, at ``toe_x_m``, is short of the gate's x (:func:`landing_gate`); the reference
+    itself otherwise."""
+    if gate is None or toe_x_m >= gate[0] or ref[0][2] >= gate[1]:
         return ref
     p, v, a = ref[0].copy(), ref[1].copy(), ref[2].copy()
-    p[2], v[2], a[2] = floor, max(float(v[2]), 0.0), 0.0
+    p[2], v[2], a[2] = gate[1], max(float(v[2]), 0.0), 0.0
     return p, v, a

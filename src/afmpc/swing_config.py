@@ -217,19 +217,22 @@ class SwingConfig:
         landing_gate: on a course whose stones the reference knows, a swing's (or a late foot's)
             reference is no lower than the highest top its landing stone may have (nominal +
             ``touchdown_band_m``, + 1 cm) while its toe (the foot's centre + toe_m) is not yet
-            ``clear_x_m`` past that stone's nominal rear edge (:func:`afmpc.swing.gate_landing`):
-            the toe clears the stone's rear face plus its height uncertainty. From the lift-off
-            on, so a swing leaving a stone lower than that lifts at once (its first target up to
-            11 cm above the foot); in its descent, a foot lagging its reference in x comes down
-            onto the stone, not onto its rear face (at 2.0 m/s a 0.1 s swing lags 3-7 cm at
-            touchdown; seeds 11070, 11099, 11116, 11144 had calves on stones 2-5 cm above the
-            nominal top, and all four crossed with the gate). Decision seeds (optimized,
-            platforms 0.6-1.6 m, ``liftoff_extends`` on; off -> on): 11000-11199 at 2.0 m/s 173
-            -> 185 of 200 (won 22, lost 10; falls sideways 10 -> 3), at 0.5 / 1.0 / 1.5 m/s 198 /
-            198 / 198 -> 198 / 199 / 198; 11200-11399 at 2.0 m/s 186 -> 189 (won 10, lost 7). The
-            trunk's RMS pitch at 2.0 m/s 0.116 / 0.104 -> 0.097 / 0.091 rad. The gate in the
-            descent only (not while the foot rises) did nothing: 175 and 184 of those 200 at 2.0
-            m/s, so what helps is the early lift.
+            ``clear_x_m`` past that stone's nominal rear edge (:func:`afmpc.swing.landing_gate`,
+            once per swing, and :func:`afmpc.swing.gate_landing`, each tick): the toe clears the
+            stone's rear face plus its height uncertainty. A rule on the measured toe, standing in
+            for a swing path planned around the stones with the foot's tracking lag: the planned
+            path (``clearance``) cannot see the 3-7 cm lag of a 0.1 s swing and crossed fewer. From
+            the lift-off on, so a swing leaving a stone lower than that lifts at once (its first
+            target up to 11 cm above the foot); in its descent, a foot lagging its reference in x
+            comes down onto the stone, not onto its rear face (at 2.0 m/s a 0.1 s swing lags 3-7 cm
+            at touchdown; seeds 11070, 11099, 11116, 11144 had calves on stones 2-5 cm above the
+            nominal top, and all four crossed with the gate). Decision seeds (optimized, platforms
+            0.6-1.6 m, ``liftoff_extends`` on; off -> on): 11000-11199 at 2.0 m/s 173 -> 185 of 200
+            (won 22, lost 10; tilts 10 -> 3), at 0.5 / 1.0 / 1.5 m/s 198 / 198 / 198 -> 198 / 199 /
+            198; 11200-11399 at 2.0 m/s 186 -> 189 (won 10, lost 7). The trunk's RMS pitch at 2.0
+            m/s 0.116 / 0.104 -> 0.097 / 0.091 rad. The gate in the descent only (not while the foot
+            rises) did nothing: 175 and 184 of those 200 at 2.0 m/s, so what helps is the early
+            lift.
         touchdown_band_share: largest share of the descent (from ``descend_start``) spent in the
             band; the band's speed is the larger of ``descend_mps`` and touchdown_band_m over that
             time. A swing's descent lasts at most 0.08 s (``shape_period_s`` 0.2 s, 0.4 of it
